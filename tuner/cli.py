@@ -1,0 +1,83 @@
+"""The ``gaittune`` command line.
+
+Each command's work lives in its own module and is imported only when the command runs,
+so that ``gaittune --help`` is instant and OpenSim, CasADi and the tuner are loaded only
+by the commands that need them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+
+def _run_model_import(args: argparse.Namespace) -> int:
+    from solver.importer import cli_import
+
+    return cli_import(args)
+
+
+def _run_check_model(args: argparse.Namespace) -> int:
+    from solver.check import cli_check_model
+
+    return cli_check_model(args)
+
+
+def _run_evaluate(args: argparse.Namespace) -> int:
+    from tuner.evaluation import cli_evaluate
+
+    return cli_evaluate(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="gaittune",
+        description="Tune predictive gait simulations against normative gait data.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    model = commands.add_parser("model", help="model files").add_subparsers(
+        dest="model_command", required=True, metavar="SUBCOMMAND"
+    )
+    imp = model.add_parser("import", help="import a planar OpenSim model (needs opensim)")
+    imp.add_argument("osim", help="the .osim file")
+    imp.add_argument("-o", "--output", default=None, help="model file to write (.json)")
+    imp.add_argument(
+        "--grid", type=int, default=None, help="grid points per crossed coordinate in the fits"
+    )
+    imp.set_defaults(run=_run_model_import)
+
+    check = commands.add_parser("check", help="cross-checks").add_subparsers(
+        dest="check_command", required=True, metavar="SUBCOMMAND"
+    )
+    chk = check.add_parser("model", help="compare the project's model with OpenSim's")
+    chk.add_argument("--states", type=int, default=200, help="random states (default 200)")
+    chk.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    chk.add_argument("--json", action="store_true", help="print the rows as JSON")
+    chk.add_argument("--model", default=None, help="project model file (default: built in)")
+    chk.add_argument("--osim", default=None, help="OpenSim model (default: built in)")
+    chk.set_defaults(run=_run_check_model)
+
+    ev = commands.add_parser("evaluate", help="score a gait against normative data")
+    ev.add_argument("solution", help="a saved gait cycle or solution")
+    ev.add_argument("--normative", default=None, help="normative set name or CSV file")
+    ev.add_argument("--plot", default=None, help="write a figure (.png or .svg)")
+    ev.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    ev.set_defaults(run=_run_evaluate)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    run: Callable[[argparse.Namespace], int] = args.run
+    try:
+        return run(args)
+    except ValueError as exc:
+        print(f"gaittune: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

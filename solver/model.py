@@ -114,6 +114,7 @@ class Muscle:
     passive_fiber_strain_at_one_norm_force : [-].
     active_force_width_scale : [-].
     tendon_strain_at_one_norm_force : [-].
+    activation_dynamics_smoothing : smoothing of the activation/deactivation switch [-].
     ignore_tendon_compliance : rigid tendon when true.
     ignore_passive_fiber_force : passive fibre force is zero when true.
     min_control, max_control : excitation bounds [-].
@@ -132,6 +133,7 @@ class Muscle:
     passive_fiber_strain_at_one_norm_force: float
     active_force_width_scale: float
     tendon_strain_at_one_norm_force: float
+    activation_dynamics_smoothing: float
     ignore_tendon_compliance: bool
     ignore_passive_fiber_force: bool
     min_control: float
@@ -154,7 +156,8 @@ class ContactSphere:
     dissipation : [s/m].
     static_friction, dynamic_friction, viscous_friction : [-], [-], [s/m].
     transition_velocity : [m/s].
-    derivative_smoothing, hertz_smoothing, hunt_crossley_smoothing : smoothing constants.
+    constant_contact_force : [N] force kept at zero penetration so derivatives never vanish.
+    hertz_smoothing, hunt_crossley_smoothing : tanh smoothing constants [1/m], [1/m/s].
     """
 
     name: str
@@ -167,7 +170,7 @@ class ContactSphere:
     dynamic_friction: float
     viscous_friction: float
     transition_velocity: float
-    derivative_smoothing: float
+    constant_contact_force: float
     hertz_smoothing: float
     hunt_crossley_smoothing: float
 

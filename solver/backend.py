@@ -1,0 +1,37 @@
+"""Elementary functions that work on floats, numpy arrays and CasADi SX/MX/DM alike.
+
+The physics in :mod:`solver` is written once and evaluated numerically (numpy) or
+symbolically (CasADi). numpy's ufuncs on CasADi values are deprecated in CasADi 3.8, and
+CasADi's functions turn numpy arrays into DM, so each function here dispatches on type.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+_CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
+
+
+def is_symbolic(x: Any) -> bool:
+    """True for CasADi values (SX, MX, DM)."""
+    return isinstance(x, _CASADI_TYPES)
+
+
+def _dispatch(np_fn: Any, ca_fn: Any) -> Any:
+    def fn(x: Any) -> Any:
+        return ca_fn(x) if isinstance(x, _CASADI_TYPES) else np_fn(x)
+
+    fn.__name__ = np_fn.__name__
+    fn.__doc__ = f"``{np_fn.__name__}`` for floats, numpy arrays and CasADi values."
+    return fn
+
+
+sin = _dispatch(np.sin, ca.sin)
+cos = _dispatch(np.cos, ca.cos)
+sqrt = _dispatch(np.sqrt, ca.sqrt)
+exp = _dispatch(np.exp, ca.exp)
+log = _dispatch(np.log, ca.log)
+tanh = _dispatch(np.tanh, ca.tanh)

@@ -237,3 +237,24 @@ def stack(values: Sequence[Any]) -> Any:
     if any(bk.is_symbolic(v) for v in values):
         return ca.vertcat(*values)
     return np.stack([np.asarray(v, dtype=float) for v in values])
+
+
+def knee_limit_torque(model: Model, knee_angle: Any, knee_speed: Any) -> Any:
+    """Knee end-of-range limit torque [N·m] about ``knee_angle`` (Veerkamp et al. 2021, §2.2).
+
+    Active when the knee flexes less than ``model.knee_limit.angle`` (5°, Markolf et al.
+    1990): with OpenSim's sign, knee_angle is negative in flexion, so the limit is crossed
+    by δ = knee_angle + angle > 0. The torque pushes into flexion:
+    τ = −k·σ·ln(1 + e^{δ/σ}) − d·q̇·s(δ), a softplus spring (never pulling the wrong way)
+    and a damper switched on by s(δ) = ½(1 + tanh(δ/σ)); σ is ``smoothing``.
+
+    Parameters
+    ----------
+    knee_angle : [rad].
+    knee_speed : [rad/s].
+    """
+    lim = model.knee_limit
+    x = (knee_angle + lim.angle) / lim.smoothing
+    spring = lim.stiffness * lim.smoothing * bk.log(1.0 + bk.exp(x))
+    switch = 0.5 * (1.0 + bk.tanh(x))
+    return -spring - lim.damping * knee_speed * switch

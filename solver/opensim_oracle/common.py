@@ -8,9 +8,15 @@ import numpy as np
 import opensim as osim
 
 
+def quiet() -> None:
+    """Only errors on the console, and no ``opensim.log`` left in the working directory."""
+    osim.Logger.setLevelString("error")
+    osim.Logger.removeFileSink()
+
+
 def load(osim_path: str) -> tuple[osim.Model, osim.State]:
     """Load a model quietly and initialise its system."""
-    osim.Logger.setLevelString("error")
+    quiet()
     model = osim.Model(osim_path)
     state = model.initSystem()
     return model, state

@@ -9,7 +9,13 @@ from typing import Any
 import numpy as np
 import opensim as osim
 
-from solver.opensim_oracle.common import coordinate_set, load, mobility_order, set_coordinates
+from solver.opensim_oracle.common import (
+    coordinate_set,
+    load,
+    mobility_order,
+    quiet,
+    set_coordinates,
+)
 
 SUPPORTED_JOINTS = ("PlanarJoint", "PinJoint", "WeldJoint")
 # Components the importer knows; anything else that applies force is an error, because
@@ -274,7 +280,7 @@ def inverse_dynamics(request: dict[str, Any]) -> dict[str, np.ndarray]:
     Muscles, contacts and actuators are disabled (``appliesForce`` false) so the result is
     the skeleton's alone: M q̈ + c − g. Returned in the project's coordinate order.
     """
-    osim.Logger.setLevelString("error")
+    quiet()
     model = osim.Model(request["osim"])
     model.finalizeConnections()
     for comp in model.getComponentsList():

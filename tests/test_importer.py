@@ -1,0 +1,90 @@
+"""The importer: reproduces the committed model file, rejects what it cannot model."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from solver.check import DEFAULT_OSIM_PATH
+from solver.importer import import_model
+from solver.model import DEFAULT_MODEL_PATH, model_to_dict
+from tuner.cli import main
+
+pytestmark = pytest.mark.opensim
+
+
+def test_import_reproduces_the_committed_model() -> None:
+    fresh = json.loads(json.dumps(model_to_dict(import_model(DEFAULT_OSIM_PATH))))
+    committed = json.loads(DEFAULT_MODEL_PATH.read_text())
+    assert fresh == committed
+
+
+def test_imported_model_facts() -> None:
+    model = import_model(DEFAULT_OSIM_PATH)
+    assert model.mass == pytest.approx(62.0, abs=0.01)
+    # Talus, calcaneus and toes are welded: one foot segment per side.
+    assert sorted(s.name for s in model.segments) == sorted(
+        ["pelvis", "femur_l", "tibia_l", "talus_l", "femur_r", "tibia_r", "talus_r", "torso"]
+    )
+    foot = model.segment("talus_r")
+    assert foot.mass == pytest.approx(0.082485638186061 + 1.03107047732576 + 0.178663892311008)
+    assert len(model.muscles) == 18 and len(model.contacts) == 4
+    crossed = {m.name: m.path.coordinates for m in model.muscles}
+    assert crossed["hamstrings_r"] == ("hip_flexion_r", "knee_angle_r")
+    assert crossed["gastroc_l"] == ("knee_angle_l", "ankle_angle_l")
+    assert crossed["soleus_r"] == ("ankle_angle_r",)
+
+
+def _variant(tmp_path: Path, pattern: str, replacement: str, count: int = 1) -> Path:
+    text = DEFAULT_OSIM_PATH.read_text()
+    new, n = re.subn(pattern, replacement, text, count=count, flags=re.S)
+    assert n == count, "the test's edit of the .osim file did not apply"
+    path = tmp_path / "variant.osim"
+    path.write_text(new)
+    return path
+
+
+def test_out_of_plane_joint_is_rejected(tmp_path: Path) -> None:
+    osim = _variant(
+        tmp_path,
+        r'(<PinJoint name="knee_r">.*?<orientation>)0 0 0(</orientation>)',
+        r"\g<1>0.3 0 0\g<2>",
+    )
+    with pytest.raises(ValueError, match=r"knee_r.*out of the x–y plane"):
+        import_model(osim)
+
+
+def test_missing_muscle_parameter_is_rejected(tmp_path: Path) -> None:
+    osim = _variant(
+        tmp_path,
+        r'(<DeGrooteFregly2016Muscle name="soleus_r">.*?<max_isometric_force>)[^<]*(<)',
+        r"\g<1>0\g<2>",
+    )
+    with pytest.raises(ValueError, match=r"soleus_r.*max_isometric_force"):
+        import_model(osim)
+
+
+def test_unknown_force_is_rejected(tmp_path: Path) -> None:
+    limit = (
+        '<CoordinateLimitForce name="knee_stop"><coordinate>knee_angle_r</coordinate>'
+        "<upper_stiffness>1</upper_stiffness><upper_limit>5</upper_limit>"
+        "<lower_stiffness>1</lower_stiffness><lower_limit>-90</lower_limit>"
+        "<damping>0.01</damping><transition>1</transition></CoordinateLimitForce>"
+    )
+    osim = _variant(tmp_path, r"(<components>)", r"\g<1>" + limit)
+    with pytest.raises(ValueError, match=r"knee_stop.*CoordinateLimitForce"):
+        import_model(osim)
+
+
+def test_cli_reports_a_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["model", "import", str(tmp_path / "nope.osim")]) == 2
+    assert "not found" in capsys.readouterr().err
+
+
+def test_cli_writes_the_model(tmp_path: Path) -> None:
+    out = tmp_path / "m.json"
+    assert main(["model", "import", str(DEFAULT_OSIM_PATH), "-o", str(out)]) == 0
+    assert json.loads(out.read_text())["muscles"][0]["path"]["length_rms"] > 0

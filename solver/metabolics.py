@@ -1,0 +1,423 @@
+"""Muscle metabolic energy rates [W], smooth, for one muscle at a time.
+
+Two models, each under one string key in :data:`METABOLIC_MODELS`:
+
+``"bhargava2004"``
+    Bhargava LJ, Pandy MG, Anderson FC (2004). A phenomenological model for estimating
+    metabolic energy consumption in muscle contraction. J Biomech 37(1):81–88.
+    doi:10.1016/S0021-9290(03)00239-2 — exactly as OpenSim 4.6's
+    ``Bhargava2004SmoothedMuscleMetabolics`` computes it with ``use_smoothing = true``
+    (tanh) and every other property at its default (:class:`Bhargava2004Options`).
+
+``"umberger2010"``
+    Umberger BR, Gerritsen KGM, Martin PE (2003). A model of human muscle energy
+    expenditure. Comput Methods Biomech Biomed Engin 6(2):99–111, with the changes of
+    Umberger BR (2010). Stance and swing phase costs in human walking. J R Soc Interface
+    7(50):1329–1340 (lengthening heat coefficient 0.3 α_S,ST instead of 4 α_S,ST;
+    negative mechanical work excluded), smoothed with tanh switches as in PredSim
+    (Falisse A et al. 2019, J R Soc Interface 16:20190402) (:class:`Umberger2010Options`).
+
+Every rate function shares one signature (:class:`MetabolicModel`), works on floats,
+numpy arrays and CasADi SX/MX, and returns the muscle's rate in W (basal rate excluded).
+Fibre velocity is positive when lengthening (OpenSim's convention). Divide the integral
+of the summed rates by body mass and distance for a cost of transport [J/(kg·m)].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, NamedTuple, Protocol
+
+import casadi as ca
+import numpy as np
+
+from solver import backend as bk
+from solver.model import Muscle
+from solver.muscles import active_force_length
+
+# Muscle mass from PCSA = F_max / σ and volume PCSA·l_opt (OpenSim's defaults for both
+# metabolic models): σ = 0.25 MPa, ρ = 1059.7 kg/m³.
+DEFAULT_SPECIFIC_TENSION = 0.25e6
+DEFAULT_DENSITY = 1059.7
+
+
+def _fmax(a: Any, b: Any) -> Any:
+    if bk.is_symbolic(a) or bk.is_symbolic(b):
+        return ca.fmax(a, b)
+    return np.maximum(a, b)
+
+
+def _where(cond_positive: Any, if_positive: Any, otherwise: Any) -> Any:
+    """``if_positive`` where ``cond_positive > 0``, else ``otherwise`` (non-smooth)."""
+    if bk.is_symbolic(cond_positive):
+        return ca.if_else(cond_positive > 0, if_positive, otherwise)
+    return np.where(np.asarray(cond_positive) > 0, if_positive, otherwise)
+
+
+def _step(x: Any, steepness: float) -> Any:
+    """Smooth Heaviside ½ + ½ tanh(b x)."""
+    return 0.5 + 0.5 * bk.tanh(steepness * x)
+
+
+def muscle_mass(
+    muscle: Muscle,
+    specific_tension: float = DEFAULT_SPECIFIC_TENSION,
+    density: float = DEFAULT_DENSITY,
+) -> float:
+    """Muscle mass [kg]: ``(F_max / σ) · ρ · l_opt`` (OpenSim's estimate for both models)."""
+    return muscle.max_isometric_force / specific_tension * density * muscle.optimal_fiber_length
+
+
+class MetabolicTerms(NamedTuple):
+    """A muscle's metabolic rate and its parts [W].
+
+    ``total`` is not always the sum of the parts: the total heat rate may have been raised
+    to its minimum (1 W/kg), as in OpenSim.
+    """
+
+    activation: Any
+    maintenance: Any
+    shortening: Any
+    mechanical_work: Any
+    total: Any
+
+
+class MetabolicModel(Protocol):
+    """Signature of a per-muscle metabolic rate [W]."""
+
+    def __call__(
+        self,
+        muscle: Muscle,
+        excitation: Any,
+        activation: Any,
+        fiber_length: Any,
+        fiber_velocity: Any,
+        active_fiber_force: Any,
+        fiber_force: Any,
+    ) -> Any: ...
+
+
+# --------------------------------------------------------------------------------------
+# Bhargava et al. (2004), OpenSim's smoothed implementation
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Bhargava2004Options:
+    """Properties of OpenSim's ``Bhargava2004SmoothedMuscleMetabolics``; defaults are OpenSim's.
+
+    The one exception is ``use_smoothing``: OpenSim's default is false; the smooth model
+    (tanh switches, ``smoothing_type = "tanh"``) is what an optimal control problem needs,
+    and what the oracle enables. With ``use_smoothing = False`` the switches are OpenSim's
+    exact ``if``s (not differentiable; for checks only).
+
+    Per-muscle parameters (OpenSim's ``Bhargava2004SmoothedMuscleMetabolics_MuscleParameters``
+    defaults) are the same for every muscle here: 50 % slow-twitch fibres, activation
+    constants 40 / 133 W/kg and maintenance constants 74 / 111 W/kg (slow / fast twitch,
+    Bhargava et al. 2004), σ = 0.25 MPa, ρ = 1059.7 kg/m³.
+    """
+
+    use_smoothing: bool = True
+    velocity_smoothing: float = 10.0  # [s/m]
+    power_smoothing: float = 10.0  # [1/W]
+    heat_rate_smoothing: float = 10.0  # [1/W]
+    enforce_minimum_heat_rate_per_muscle: bool = True
+    use_force_dependent_shortening_prop_constant: bool = False
+    include_negative_mechanical_work: bool = True
+    forbid_negative_total_power: bool = True
+    muscle_effort_scaling_factor: float = 1.0
+    ratio_slow_twitch_fibers: float = 0.5
+    specific_tension: float = DEFAULT_SPECIFIC_TENSION  # [Pa]
+    density: float = DEFAULT_DENSITY  # [kg/m³]
+    activation_constant_slow_twitch: float = 40.0  # [W/kg]
+    activation_constant_fast_twitch: float = 133.0  # [W/kg]
+    maintenance_constant_slow_twitch: float = 74.0  # [W/kg]
+    maintenance_constant_fast_twitch: float = 111.0  # [W/kg]
+
+
+# OpenSim adds this to the fibre velocity inside the contraction-type switches (against a
+# division by zero in its Huber variant); kept so that the numbers match to the last digit.
+_BHARGAVA_VELOCITY_EPS = 1e-16
+
+
+def bhargava_fiber_length_dependence(norm_fiber_length: Any) -> Any:
+    """Maintenance heat's fibre-length factor [-] (Bhargava et al. 2004, fig. 2).
+
+    OpenSim's piecewise-linear curve through (0, 0.5), (0.5, 0.5), (1, 1), (1.5, 0),
+    (10, 0), constant outside: written as a sum of ramps. Continuous, with kinks (OpenSim
+    uses the same non-smooth curve in its "smoothed" model).
+    """
+    x = norm_fiber_length
+    return 0.5 + _fmax(x - 0.5, 0.0) - 3.0 * _fmax(x - 1.0, 0.0) + 2.0 * _fmax(x - 1.5, 0.0)
+
+
+def bhargava2004_terms(
+    muscle: Muscle,
+    excitation: Any,
+    activation: Any,
+    fiber_length: Any,
+    fiber_velocity: Any,
+    active_fiber_force: Any,
+    fiber_force: Any,
+    options: Bhargava2004Options = Bhargava2004Options(),
+) -> MetabolicTerms:
+    """Bhargava et al. (2004) metabolic rate of one muscle [W], as OpenSim computes it.
+
+    With m the muscle mass, r the slow-twitch ratio, u_s = r sin(πe/2) and
+    u_f = (1 − r)(1 − cos(πe/2)) (Bhargava's recruitment), and σ_b(x) = ½ + ½ tanh(b x):
+
+    * activation heat ``Ȧ = m (40 u_s + 133 u_f)`` (decay function fixed at 1, as OpenSim);
+    * maintenance heat ``Ṁ = m g(l̃) (74 u_s + 111 u_f)``, g the piecewise-linear curve
+      of :func:`bhargava_fiber_length_dependence`;
+    * shortening heat ``Ṡ = −α (v + ε)`` with ``α = 0.25 F_M (1 − σ_b(v + ε))`` (Anderson
+      1999; 0.25 F_M when shortening, 0 when lengthening) or, with the force-dependent
+      constant, ``α = 0.16 F_iso + 0.18 F_M`` shortening and ``0.157 F_M`` lengthening,
+      F_iso = a f_L F_max; b = ``velocity_smoothing``, ε = 1e-16;
+    * mechanical work rate ``Ẇ = −F_act v`` (also negative, by default);
+    * forbid negative total power: ``Ṡ −= E σ_p(−E)`` with ``E = Ȧ + Ṁ + Ṡ + Ẇ``;
+    * minimum heat: ``H = Ȧ + Ṁ + Ṡ`` raised smoothly to ``m · 1 W/kg``:
+      ``H + (m − H) σ_h(m − H)``;
+    * total ``Ė = H + Ẇ``.
+
+    F_M here is OpenSim's total fibre force: active + passive elastic + damping.
+
+    Parameters
+    ----------
+    muscle : the muscle (F_max, l_opt and the force–length width are used).
+    excitation, activation : e, a [-].
+    fiber_length : l_M [m].
+    fiber_velocity : v_M [m/s], positive lengthening.
+    active_fiber_force : F_act = a f_L f_V F_max [N].
+    fiber_force : total fibre force F_M [N].
+    options : model properties.
+
+    Returns
+    -------
+    :class:`MetabolicTerms` [W].
+    """
+    o = options
+    mass = muscle_mass(muscle, o.specific_tension, o.density)
+    scale = o.muscle_effort_scaling_factor
+    exc = scale * excitation
+    act = scale * activation
+    f_act = scale * active_fiber_force
+    # OpenSim rebuilds the total as scaled active + passive (elastic + damping).
+    f_total = f_act + (fiber_force - active_fiber_force)
+    norm_length = fiber_length / muscle.optimal_fiber_length
+    v = fiber_velocity
+    v_eps = v + _BHARGAVA_VELOCITY_EPS
+
+    def conditional(cond: Any, left: Any, right: Any, steepness: float) -> Any:
+        # OpenSim's switch: ``left`` where cond ≤ 0, ``right`` where cond > 0.
+        if o.use_smoothing:
+            return left + (right - left) * _step(cond, steepness)
+        return _where(cond, right, left)
+
+    r = o.ratio_slow_twitch_fibers
+    slow = r * bk.sin(0.5 * math.pi * exc)
+    fast = (1.0 - r) * (1.0 - bk.cos(0.5 * math.pi * exc))
+
+    activation_heat = mass * (
+        o.activation_constant_slow_twitch * slow + o.activation_constant_fast_twitch * fast
+    )
+    maintenance_heat = (
+        mass
+        * bhargava_fiber_length_dependence(norm_length)
+        * (o.maintenance_constant_slow_twitch * slow + o.maintenance_constant_fast_twitch * fast)
+    )
+
+    if o.use_force_dependent_shortening_prop_constant:
+        f_iso = (
+            act
+            * active_force_length(norm_length, muscle.active_force_width_scale)
+            * muscle.max_isometric_force
+        )
+        alpha = conditional(
+            v_eps, 0.16 * f_iso + 0.18 * f_total, 0.157 * f_total, o.velocity_smoothing
+        )
+    else:
+        alpha = conditional(v_eps, 0.25 * f_total, 0.0, o.velocity_smoothing)
+    shortening_heat = -alpha * v_eps
+
+    if o.include_negative_mechanical_work:
+        work = -f_act * v
+    else:
+        work = conditional(v_eps, -f_act * v, 0.0, o.velocity_smoothing)
+
+    if o.forbid_negative_total_power:
+        before = activation_heat + maintenance_heat + shortening_heat + work
+        shortening_heat = shortening_heat - conditional(-before, 0.0, before, o.power_smoothing)
+
+    heat = activation_heat + maintenance_heat + shortening_heat
+    if o.enforce_minimum_heat_rate_per_muscle:
+        heat = conditional(-heat + mass, heat, mass * 1.0, o.heat_rate_smoothing)
+
+    return MetabolicTerms(activation_heat, maintenance_heat, shortening_heat, work, heat + work)
+
+
+def bhargava2004_rate(
+    muscle: Muscle,
+    excitation: Any,
+    activation: Any,
+    fiber_length: Any,
+    fiber_velocity: Any,
+    active_fiber_force: Any,
+    fiber_force: Any,
+) -> Any:
+    """Total of :func:`bhargava2004_terms` with the default options [W]."""
+    return bhargava2004_terms(
+        muscle,
+        excitation,
+        activation,
+        fiber_length,
+        fiber_velocity,
+        active_fiber_force,
+        fiber_force,
+    ).total
+
+
+# --------------------------------------------------------------------------------------
+# Umberger et al. (2003) with Umberger (2010)'s changes, smoothed
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Umberger2010Options:
+    """Constants of the smoothed Umberger (2010) model.
+
+    ``aerobic_factor`` S = 1.5 (aerobic activity, Umberger et al. 2003); 50 % slow-twitch
+    fibres, constant (the paper's model; OpenSim's ``Umberger2010MuscleMetabolicsProbe``
+    by default makes the recruited ratio depend on excitation instead); the fast-twitch
+    maximum shortening velocity is the muscle's ``max_contraction_velocity`` and the
+    slow-twitch one 2.5 times lower (Umberger et al. 2003). ``smoothing`` b = 100 is the
+    steepness of every tanh switch (PredSim's value, Falisse et al. 2019); its unit is
+    that of the switched variable's inverse (1/[-], s/l_opt, kg/W).
+    """
+
+    aerobic_factor: float = 1.5
+    ratio_slow_twitch_fibers: float = 0.5
+    specific_tension: float = DEFAULT_SPECIFIC_TENSION  # [Pa]
+    density: float = DEFAULT_DENSITY  # [kg/m³]
+    lengthening_heat_factor: float = 0.3  # α_L / α_S,ST; 4.0 in Umberger et al. (2003)
+    minimum_heat_rate: float = 1.0  # [W/kg]
+    smoothing: float = 100.0
+
+
+def umberger2010_terms(
+    muscle: Muscle,
+    excitation: Any,
+    activation: Any,
+    fiber_length: Any,
+    fiber_velocity: Any,
+    active_fiber_force: Any,
+    fiber_force: Any = None,
+    options: Umberger2010Options = Umberger2010Options(),
+) -> MetabolicTerms:
+    """Smoothed Umberger (2010) metabolic rate of one muscle [W].
+
+    Per unit muscle mass [W/kg], with r the slow-twitch ratio, ṽ = v_M/l_opt [l_opt/s],
+    F_iso = f_L(l̃), S the aerobic factor and every switch a tanh step σ(x) = ½ + ½ tanh(b x):
+
+    * ``A = e`` if e > a else ``(e + a)/2``  →  ``A = e + ½(a − e) σ(a − e)``;
+    * activation–maintenance ``ḣ_AM = (128 (1 − r) + 25) A^0.6 S``, times
+      ``0.4 + 0.6 F_iso`` on the descending limb (l̃ > 1, switched by σ(l̃ − 1));
+    * shortening (ṽ ≤ 0): ``ḣ_S = −(α_S,ST r + α_S,FT (1 − r)) ṽ A² S`` with
+      ``α_S,ST = 100 / v_max,ST``, ``α_S,FT = 153 / v_max,FT``; lengthening (ṽ > 0):
+      ``ḣ_L = α_L ṽ A S`` with ``α_L = 0.3 α_S,ST`` (Umberger 2010); both times F_iso on
+      the descending limb. (Umberger et al. 2003 also cap the slow-twitch shortening heat
+      at 100 W/kg, reached only beyond the slow-twitch maximum velocity; omitted, as
+      in PredSim.)
+    * mechanical work ``ẇ = −F_act v_M / m`` when shortening only (Umberger 2010);
+    * the heat rate ``ḣ_AM + ḣ_SL`` is raised smoothly to at least 1 W/kg;
+    * total ``Ė = m (ḣ + ẇ)``.
+
+    Parameters
+    ----------
+    muscle, excitation, activation, fiber_length, fiber_velocity, active_fiber_force :
+        as :func:`bhargava2004_terms`. ``active_fiber_force`` is the contractile-element
+        force F_CE.
+    fiber_force : unused (the signature is shared with the other models).
+    options : model constants.
+
+    Returns
+    -------
+    :class:`MetabolicTerms` [W]; ``activation`` holds the activation–maintenance heat and
+    ``maintenance`` is zero (the model lumps them).
+    """
+    o = options
+    b = o.smoothing
+    mass = muscle_mass(muscle, o.specific_tension, o.density)
+    norm_length = fiber_length / muscle.optimal_fiber_length
+    v_tilde = fiber_velocity / muscle.optimal_fiber_length
+    f_iso = active_force_length(norm_length, muscle.active_force_width_scale)
+    r = o.ratio_slow_twitch_fibers
+    s = o.aerobic_factor
+
+    a_dep = excitation + 0.5 * (activation - excitation) * _step(activation - excitation, b)
+    descending = _step(norm_length - 1.0, b)
+    length_factor_am = 1.0 + (-0.6 + 0.6 * f_iso) * descending
+    length_factor_sl = 1.0 + (f_iso - 1.0) * descending
+
+    h_am = (128.0 * (1.0 - r) + 25.0) * a_dep**0.6 * s * length_factor_am
+
+    v_max_fast = muscle.max_contraction_velocity
+    v_max_slow = v_max_fast / 2.5
+    alpha_slow = 100.0 / v_max_slow
+    alpha_fast = 153.0 / v_max_fast
+    alpha_lengthening = o.lengthening_heat_factor * alpha_slow
+    lengthening = _step(v_tilde, b)
+    h_shortening = -(alpha_slow * r + alpha_fast * (1.0 - r)) * v_tilde * a_dep**2 * s
+    h_lengthening = alpha_lengthening * v_tilde * a_dep * s
+    h_sl = (h_shortening + (h_lengthening - h_shortening) * lengthening) * length_factor_sl
+
+    w = -active_fiber_force * fiber_velocity * (1.0 - lengthening) / mass
+
+    heat = h_am + h_sl
+    heat = heat + (o.minimum_heat_rate - heat) * _step(o.minimum_heat_rate - heat, b)
+    zero = 0.0 * h_am
+    return MetabolicTerms(mass * h_am, zero, mass * h_sl, mass * w, mass * (heat + w))
+
+
+def umberger2010_rate(
+    muscle: Muscle,
+    excitation: Any,
+    activation: Any,
+    fiber_length: Any,
+    fiber_velocity: Any,
+    active_fiber_force: Any,
+    fiber_force: Any,
+) -> Any:
+    """Total of :func:`umberger2010_terms` with the default options [W]."""
+    return umberger2010_terms(
+        muscle,
+        excitation,
+        activation,
+        fiber_length,
+        fiber_velocity,
+        active_fiber_force,
+        fiber_force,
+    ).total
+
+
+METABOLIC_MODELS: dict[str, MetabolicModel] = {
+    "bhargava2004": bhargava2004_rate,
+    "umberger2010": umberger2010_rate,
+}
+"""Per-muscle metabolic rate [W] by model key."""
+
+
+def metabolic_model(key: str) -> MetabolicModel:
+    """The rate function of a model key.
+
+    Raises
+    ------
+    ValueError
+        For an unknown key (the message lists the known ones).
+    """
+    try:
+        return METABOLIC_MODELS[key]
+    except KeyError:
+        raise ValueError(
+            f"unknown metabolic model {key!r}; known: {', '.join(sorted(METABOLIC_MODELS))}"
+        ) from None

@@ -1,0 +1,294 @@
+"""Gait cycle data produced by the solver: a plain, numpy-only container.
+
+A :class:`GaitCycle` holds trajectories sampled over a gait cycle (or, with
+``half_cycle=True``, over the half cycle the symmetric optimal control problem solves;
+Falisse et al. 2019, Moco's example2DWalking). :func:`assemble_full_cycle` builds the
+full cycle from the half by left–right swap; :func:`save` and :func:`load` store a cycle
+in a ``.npz`` file losslessly.
+
+Conventions (OpenSim's, for the planar 2D_gait model): x anterior (the direction of
+progression), y up, rotations about z counter-clockwise positive; coordinates in rad or
+m, as the ``.osim`` CoordinateSet defines them.
+
+Sampling: a full cycle runs from ``time[0]`` to ``time[-1]`` = ``time[0]`` + stride
+duration, both ends included, so that its last sample repeats the first (with
+``pelvis_tx`` advanced by the stride length). A half cycle likewise includes both ends;
+its last sample is its first with the legs swapped and ``pelvis_tx`` advanced.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Format version of the ``.npz`` files written by :func:`save`.
+NPZ_FORMAT_VERSION = 1
+
+#: Coordinate advanced by the distance travelled when the half cycle is repeated.
+TRANSLATION_COORDINATE = "pelvis_tx"
+
+#: Name suffixes of the right and left side, swapped by :func:`mirror_indices`.
+SIDE_SUFFIXES: tuple[str, str] = ("_r", "_l")
+
+_ARRAY_FIELDS = (
+    "time",
+    "coordinates",
+    "speeds",
+    "grf_right",
+    "grf_left",
+    "joint_moments",
+    "excitations",
+)
+
+
+@dataclass(frozen=True, eq=False)
+class GaitCycle:
+    """Trajectories of one gait cycle (or half cycle) of a planar model.
+
+    Attributes
+    ----------
+    time : (N,) strictly increasing [s].
+    coordinates : (N, n_q) generalised coordinates q in OpenSim units [rad or m], columns
+        in the order of ``coordinate_names``.
+    coordinate_names : (n_q,) OpenSim coordinate names.
+    speeds : (N, n_q) generalised speeds q̇ [rad/s or m/s].
+    grf_right, grf_left : (N, 2) ground reaction force on each foot, from the ground
+        [N]; column 0 anterior (x), column 1 vertical (y, up).
+    joint_moments : (N, n_q) generalised forces from inverse dynamics [N·m or N]: the
+        moment (force) about each coordinate's positive axis that the muscles and other
+        actuators exert — internal moments, OpenSim sign.
+    excitations : (N, n_muscles) muscle excitations [0–1].
+    muscle_names : (n_muscles,) muscle names.
+    body_mass_kg : total model mass [kg].
+    speed_m_s : walking speed of the solution [m/s] (imposed or achieved).
+    half_cycle : ``True`` when the samples cover half a gait cycle (see
+        :func:`assemble_full_cycle`).
+    """
+
+    time: FloatArray
+    coordinates: FloatArray
+    coordinate_names: tuple[str, ...]
+    speeds: FloatArray
+    grf_right: FloatArray
+    grf_left: FloatArray
+    joint_moments: FloatArray
+    excitations: FloatArray
+    muscle_names: tuple[str, ...]
+    body_mass_kg: float
+    speed_m_s: float
+    half_cycle: bool = False
+
+    def __post_init__(self) -> None:
+        for name in _ARRAY_FIELDS:
+            arr = np.array(getattr(self, name), dtype=np.float64)
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"GaitCycle.{name} has non-finite values")
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "coordinate_names", tuple(str(n) for n in self.coordinate_names))
+        object.__setattr__(self, "muscle_names", tuple(str(n) for n in self.muscle_names))
+        object.__setattr__(self, "body_mass_kg", float(self.body_mass_kg))
+        object.__setattr__(self, "speed_m_s", float(self.speed_m_s))
+        object.__setattr__(self, "half_cycle", bool(self.half_cycle))
+        n = self.time.shape[0]
+        if self.time.ndim != 1 or n < 3:
+            raise ValueError(f"GaitCycle.time must be 1-D with ≥ 3 samples, got {self.time.shape}")
+        if np.any(np.diff(self.time) <= 0):
+            raise ValueError("GaitCycle.time must be strictly increasing")
+        n_q, n_m = len(self.coordinate_names), len(self.muscle_names)
+        expected = {
+            "coordinates": (n, n_q),
+            "speeds": (n, n_q),
+            "grf_right": (n, 2),
+            "grf_left": (n, 2),
+            "joint_moments": (n, n_q),
+            "excitations": (n, n_m),
+        }
+        for name, shape in expected.items():
+            got = getattr(self, name).shape
+            if got != shape:
+                raise ValueError(f"GaitCycle.{name}: shape {got}, expected {shape}")
+        for label, names in (("coordinate", self.coordinate_names), ("muscle", self.muscle_names)):
+            if len(set(names)) != len(names):
+                raise ValueError(f"GaitCycle: duplicate {label} names")
+        if not self.body_mass_kg > 0:
+            raise ValueError(f"GaitCycle.body_mass_kg must be > 0, got {self.body_mass_kg}")
+
+    @property
+    def duration_s(self) -> float:
+        """``time[-1] − time[0]`` [s]."""
+        return float(self.time[-1] - self.time[0])
+
+    def coordinate_index(self, name: str) -> int:
+        try:
+            return self.coordinate_names.index(name)
+        except ValueError:
+            raise ValueError(f"GaitCycle has no coordinate {name!r}") from None
+
+    def muscle_index(self, name: str) -> int:
+        try:
+            return self.muscle_names.index(name)
+        except ValueError:
+            raise ValueError(f"GaitCycle has no muscle {name!r}") from None
+
+
+def mirror_name(name: str, suffixes: tuple[str, str] = SIDE_SUFFIXES) -> str:
+    """The other side's name: ``hip_flexion_r`` ↔ ``hip_flexion_l``; others unchanged."""
+    right, left = suffixes
+    if name.endswith(right):
+        return name[: -len(right)] + left
+    if name.endswith(left):
+        return name[: -len(left)] + right
+    return name
+
+
+def mirror_indices(names: tuple[str, ...], suffixes: tuple[str, str] = SIDE_SUFFIXES) -> list[int]:
+    """Permutation that swaps the sides: ``names[p[i]] == mirror_name(names[i])``."""
+    p = []
+    for name in names:
+        other = mirror_name(name, suffixes)
+        if other not in names:
+            raise ValueError(f"{name!r} has no counterpart {other!r} on the other side")
+        p.append(names.index(other))
+    return p
+
+
+def mirror(cycle: GaitCycle, suffixes: tuple[str, str] = SIDE_SUFFIXES) -> GaitCycle:
+    """The same samples with the legs swapped (coordinates, speeds, moments, muscles, GRF).
+
+    Unsided coordinates (``pelvis_tilt``, ``pelvis_tx``, ``pelvis_ty``, ``lumbar``) are
+    unchanged: in a planar model a left–right swap does not change them.
+    """
+    pq = mirror_indices(cycle.coordinate_names, suffixes)
+    pm = mirror_indices(cycle.muscle_names, suffixes)
+    return replace(
+        cycle,
+        coordinates=cycle.coordinates[:, pq],
+        speeds=cycle.speeds[:, pq],
+        joint_moments=cycle.joint_moments[:, pq],
+        excitations=cycle.excitations[:, pm],
+        grf_right=cycle.grf_left,
+        grf_left=cycle.grf_right,
+    )
+
+
+def assemble_full_cycle(
+    half: GaitCycle,
+    *,
+    suffixes: tuple[str, str] = SIDE_SUFFIXES,
+    translation: str = TRANSLATION_COORDINATE,
+) -> GaitCycle:
+    """Full gait cycle from a symmetric half cycle.
+
+    The second half is the first with the legs swapped, shifted by the half-cycle
+    duration in time and by the half-cycle distance in ``translation`` (Falisse et al.
+    2019; the symmetry constraint of Moco's example2DWalking). The half cycle may start at
+    any instant of the gait; its last sample (the first, mirrored and advanced) is
+    replaced by the second half's first sample, so the result has ``2·N − 1`` samples,
+    both ends included.
+
+    Parameters
+    ----------
+    half : a cycle with ``half_cycle=True``.
+    suffixes : right and left name suffixes.
+    translation : the coordinate that advances (``pelvis_tx``) [m].
+
+    Returns
+    -------
+    GaitCycle
+        ``half_cycle=False``, duration twice the half's.
+    """
+    if not half.half_cycle:
+        raise ValueError("assemble_full_cycle needs a half cycle (half_cycle=True)")
+    ix = half.coordinate_index(translation)
+    duration = half.duration_s
+    distance = float(half.coordinates[-1, ix] - half.coordinates[0, ix])
+    second = mirror(half, suffixes)
+    q2 = second.coordinates.copy()
+    q2[:, ix] += distance
+
+    def join(a: FloatArray, b: FloatArray) -> FloatArray:
+        return np.concatenate([a[:-1], b], axis=0)
+
+    return replace(
+        half,
+        time=join(half.time, half.time + duration),
+        coordinates=join(half.coordinates, q2),
+        speeds=join(half.speeds, second.speeds),
+        grf_right=join(half.grf_right, second.grf_right),
+        grf_left=join(half.grf_left, second.grf_left),
+        joint_moments=join(half.joint_moments, second.joint_moments),
+        excitations=join(half.excitations, second.excitations),
+        half_cycle=False,
+    )
+
+
+def save(cycle: GaitCycle, path: str | Path) -> Path:
+    """Write ``cycle`` to a ``.npz`` file (uncompressed, lossless float64).
+
+    Keys: ``format_version`` (int), ``time``, ``coordinates``, ``speeds``, ``grf_right``,
+    ``grf_left``, ``joint_moments``, ``excitations`` (float64 arrays as in
+    :class:`GaitCycle`), ``coordinate_names``, ``muscle_names`` (unicode string arrays),
+    ``body_mass_kg``, ``speed_m_s`` (float scalars), ``half_cycle`` (bool scalar). No
+    pickled objects: :func:`load` reads it with ``allow_pickle=False``.
+    """
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_name(path.name + ".npz")  # what np.savez would do, made explicit
+    payload: dict[str, Any] = {name: np.asarray(getattr(cycle, name)) for name in _ARRAY_FIELDS}
+    payload.update(
+        format_version=np.int64(NPZ_FORMAT_VERSION),
+        coordinate_names=np.array(cycle.coordinate_names, dtype=np.str_),
+        muscle_names=np.array(cycle.muscle_names, dtype=np.str_),
+        body_mass_kg=np.float64(cycle.body_mass_kg),
+        speed_m_s=np.float64(cycle.speed_m_s),
+        half_cycle=np.bool_(cycle.half_cycle),
+    )
+    np.savez(path, **payload)
+    return path
+
+
+def load(path: str | Path) -> GaitCycle:
+    """Read a :class:`GaitCycle` written by :func:`save`.
+
+    Raises
+    ------
+    ValueError
+        Missing file, not an ``.npz`` archive, wrong format version or missing keys.
+    """
+    path = Path(path)
+    try:
+        archive = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise ValueError(f"gait cycle file not found: {path}") from None
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path} is not a gait cycle .npz file: {exc}") from None
+    with archive as data:
+        keys = set(data.files)
+        needed = {f.name for f in fields(GaitCycle)} | {"format_version"}
+        missing = sorted(needed - keys)
+        if missing:
+            raise ValueError(f"{path}: missing key(s) {', '.join(missing)}")
+        version = int(data["format_version"])
+        if version != NPZ_FORMAT_VERSION:
+            raise ValueError(f"{path}: format_version {version}, expected {NPZ_FORMAT_VERSION}")
+        return GaitCycle(
+            time=data["time"],
+            coordinates=data["coordinates"],
+            coordinate_names=tuple(str(s) for s in data["coordinate_names"]),
+            speeds=data["speeds"],
+            grf_right=data["grf_right"],
+            grf_left=data["grf_left"],
+            joint_moments=data["joint_moments"],
+            excitations=data["excitations"],
+            muscle_names=tuple(str(s) for s in data["muscle_names"]),
+            body_mass_kg=float(data["body_mass_kg"]),
+            speed_m_s=float(data["speed_m_s"]),
+            half_cycle=bool(data["half_cycle"]),
+        )

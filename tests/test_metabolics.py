@@ -1,0 +1,253 @@
+"""Metabolic rates: Bhargava 2004 (OpenSim's smoothed model) and smoothed Umberger 2010."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from solver import metabolics as me
+from solver.check import DEFAULT_OSIM_PATH
+from solver.check_forces import METABOLIC_FLOOR, compare_metabolics, metabolic_arrays
+from solver.model import Model, Muscle, PathFit
+from solver.muscles import active_force_length, fiber_forces
+
+# soleus_r of 2D_gait.osim.
+MUSCLE = Muscle(
+    name="soleus_r",
+    max_isometric_force=5137.0,
+    optimal_fiber_length=0.04817055,
+    tendon_slack_length=0.24085276,
+    pennation_angle_at_optimal=0.43633231,
+    max_contraction_velocity=10.0,
+    activation_time_constant=0.015,
+    deactivation_time_constant=0.060,
+    fiber_damping=0.01,
+    passive_fiber_strain_at_one_norm_force=0.6,
+    active_force_width_scale=1.0,
+    tendon_strain_at_one_norm_force=0.049,
+    activation_dynamics_smoothing=0.1,
+    ignore_tendon_compliance=True,
+    ignore_passive_fiber_force=False,
+    min_control=0.01,
+    max_control=1.0,
+    path=PathFit((), (), (), 0.0, 0.0, 0.0, 0.0),
+)
+L_OPT = MUSCLE.optimal_fiber_length
+MASS = me.muscle_mass(MUSCLE)
+
+
+def forces(a: object, norm_length: object, velocity: object) -> tuple[object, object]:
+    """Active and total fibre force [N] at a fibre velocity [m/s]."""
+    f = fiber_forces(
+        a,
+        norm_length,
+        velocity / (MUSCLE.max_contraction_velocity * L_OPT),  # type: ignore[operator]
+        MUSCLE.max_isometric_force,
+        MUSCLE.fiber_damping,
+    )
+    return f.active, f.total
+
+
+def bhargava(
+    e: float, a: float, norm_length: float, v: float, **options: object
+) -> me.MetabolicTerms:
+    f_act, f_tot = forces(a, norm_length, v)
+    opts = dataclasses.replace(me.Bhargava2004Options(), **options)  # type: ignore[arg-type]
+    return me.bhargava2004_terms(MUSCLE, e, a, norm_length * L_OPT, v, f_act, f_tot, opts)
+
+
+def umberger(e: float, a: float, norm_length: float, v: float) -> me.MetabolicTerms:
+    f_act, f_tot = forces(a, norm_length, v)
+    return me.umberger2010_terms(MUSCLE, e, a, norm_length * L_OPT, v, f_act, f_tot)
+
+
+def test_muscle_mass_from_specific_tension_and_density() -> None:
+    assert MASS == pytest.approx(5137.0 / 0.25e6 * 1059.7 * L_OPT, rel=1e-15)
+
+
+def test_registry() -> None:
+    assert set(me.METABOLIC_MODELS) == {"bhargava2004", "umberger2010"}
+    assert me.metabolic_model("umberger2010") is me.umberger2010_rate
+    with pytest.raises(ValueError, match="bhargava2004"):
+        me.metabolic_model("margaria1968")
+
+
+# -- Bhargava 2004 -----------------------------------------------------------------------
+
+
+def test_maintenance_length_dependence_nodes() -> None:
+    x = np.array([-1.0, 0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 12.0])
+    expected = [0.5, 0.5, 0.5, 0.5, 0.75, 1.0, 0.5, 0.0, 0.0, 0.0]
+    np.testing.assert_allclose(me.bhargava_fiber_length_dependence(x), expected, atol=1e-15)
+
+
+def test_bhargava_isometric_full_excitation() -> None:
+    t = bhargava(1.0, 1.0, 1.0, 0.0)
+    # Recruitment at e = 1: u_s = r, u_f = 1 − r, with r = 0.5.
+    assert t.activation == pytest.approx(MASS * (40 + 133) / 2, rel=1e-14)
+    assert t.maintenance == pytest.approx(MASS * (74 + 111) / 2, rel=1e-14)
+    assert abs(t.shortening) < 1e-9 and t.mechanical_work == 0.0
+    assert t.total == pytest.approx(MASS * (40 + 133 + 74 + 111) / 2, rel=1e-12)
+
+
+def test_bhargava_minimum_heat_rate_without_excitation() -> None:
+    t = bhargava(0.0, 0.01, 1.0, 0.0)
+    assert t.activation == 0.0 and t.maintenance == 0.0
+    assert t.total == pytest.approx(MASS * 1.0, rel=1e-8)
+
+
+def test_bhargava_shortening_and_lengthening() -> None:
+    short = bhargava(0.6, 0.6, 1.0, -0.2, use_smoothing=False)
+    f_act, f_tot = forces(0.6, 1.0, -0.2)
+    # Shortening: heat 0.25 F_M |v| (Anderson 1999), positive work F_act |v|.
+    assert short.shortening == pytest.approx(0.25 * f_tot * 0.2, rel=1e-12)
+    assert short.mechanical_work == pytest.approx(f_act * 0.2, rel=1e-14)
+    # OpenSim's velocity smoothing (10 s/m) is wide: 2 % off at 0.2 m/s, 1e-8 at 1 m/s.
+    smooth = bhargava(0.6, 0.6, 1.0, -0.2).shortening
+    assert smooth / short.shortening == pytest.approx(1 - (0.5 + 0.5 * np.tanh(-2.0)), rel=1e-12)
+    fast = bhargava(0.6, 0.6, 1.0, -1.0)
+    assert fast.shortening == pytest.approx(
+        bhargava(0.6, 0.6, 1.0, -1.0, use_smoothing=False).shortening, rel=1e-8
+    )
+    # Fast lengthening: the negative work makes the total vanish (clamped at zero power).
+    long = bhargava(0.6, 0.6, 1.0, 0.3)
+    assert long.mechanical_work < -100.0
+    assert abs(long.total) < 1e-6
+
+
+def test_bhargava_steep_smoothing_equals_opensims_exact_switches() -> None:
+    steep = {"velocity_smoothing": 1e9, "power_smoothing": 1e9, "heat_rate_smoothing": 1e9}
+    for args in [
+        (0.8, 0.5, 0.9, -0.25),
+        (0.3, 0.7, 1.2, 0.1),
+        (0.05, 0.02, 1.1, -0.01),
+        (1.0, 1.0, 0.7, 0.4),
+        (0.0, 0.2, 1.3, 0.05),
+    ]:
+        for force_dependent in (False, True):
+            for negative_work in (False, True):
+                extra = {
+                    "use_force_dependent_shortening_prop_constant": force_dependent,
+                    "include_negative_mechanical_work": negative_work,
+                }
+                smooth = bhargava(*args, **steep, **extra).total
+                exact = bhargava(*args, use_smoothing=False, **extra).total
+                assert smooth == pytest.approx(exact, rel=1e-12, abs=1e-12), (args, extra)
+
+
+def test_bhargava_force_dependent_shortening_constant() -> None:
+    _, f_tot = forces(0.9, 1.0, -0.1)
+    t = bhargava(
+        0.9, 0.9, 1.0, -0.1, use_force_dependent_shortening_prop_constant=True, use_smoothing=False
+    )
+    f_iso = 0.9 * 1.0 * MUSCLE.max_isometric_force
+    assert t.shortening == pytest.approx((0.16 * f_iso + 0.18 * f_tot) * 0.1, rel=1e-12)
+    _, f_long = forces(0.9, 1.0, 0.1)
+    t = bhargava(
+        0.9,
+        0.9,
+        1.0,
+        0.1,
+        use_force_dependent_shortening_prop_constant=True,
+        use_smoothing=False,
+        forbid_negative_total_power=False,  # else the negative work raises the heat
+    )
+    assert t.shortening == pytest.approx(-0.157 * f_long * 0.1, rel=1e-12)
+
+
+# -- Umberger 2010 -----------------------------------------------------------------------
+
+
+def test_umberger_activation_maintenance() -> None:
+    # Ascending limb, isometric, e = a = 1: (128 (1 − r) + 25) S per kg.
+    assert umberger(1.0, 1.0, 0.9, 0.0).total == pytest.approx(MASS * 89.0 * 1.5, rel=1e-8)
+    # A = e when e > a; A = (e + a)/2 when e < a; the heat scales with A^0.6.
+    assert umberger(0.5, 0.2, 0.9, 0.0).activation == pytest.approx(
+        MASS * 89.0 * 1.5 * 0.5**0.6, rel=1e-8
+    )
+    assert umberger(0.2, 0.6, 0.9, 0.0).activation == pytest.approx(
+        MASS * 89.0 * 1.5 * 0.4**0.6, rel=1e-8
+    )
+
+
+def test_umberger_shortening_lengthening_and_work() -> None:
+    v = L_OPT  # one optimal fibre length per second
+    a = 0.5
+    alpha_slow = 100.0 / (MUSCLE.max_contraction_velocity / 2.5)
+    alpha_fast = 153.0 / MUSCLE.max_contraction_velocity
+    short = umberger(a, a, 0.9, -v)
+    assert short.shortening == pytest.approx(
+        MASS * (alpha_slow + alpha_fast) / 2 * a**2 * 1.5, rel=1e-8
+    )
+    f_act, _ = forces(a, 0.9, -v)
+    assert short.mechanical_work == pytest.approx(f_act * v, rel=1e-8)
+    # Umberger 2010: lengthening heat 0.3 α_S,ST, no negative work.
+    long = umberger(a, a, 0.9, v)
+    assert long.shortening == pytest.approx(MASS * 0.3 * alpha_slow * a * 1.5, rel=1e-8)
+    assert abs(long.mechanical_work) < 1e-8 * MASS
+    # Descending limb: shortening heat scales with F_iso.
+    desc = umberger(a, a, 1.3, -v)
+    assert desc.shortening == pytest.approx(short.shortening * active_force_length(1.3), rel=1e-8)
+
+
+def test_umberger_minimum_heat_rate() -> None:
+    assert umberger(0.0, 1e-4, 0.9, 0.0).total == pytest.approx(MASS * 1.0, rel=1e-6)
+
+
+# -- both --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("key", sorted(me.METABOLIC_MODELS))
+def test_finite_over_a_grid_and_never_negative(key: str) -> None:
+    e, a, norm_l, v = np.meshgrid(
+        np.linspace(0.0, 1.0, 11),
+        np.linspace(0.01, 1.0, 11),
+        np.linspace(0.5, 1.6, 23),
+        np.linspace(-0.4, 0.4, 41),
+        indexing="ij",
+    )
+    f_act, f_tot = forces(a, norm_l, v)
+    rate = me.METABOLIC_MODELS[key](MUSCLE, e, a, norm_l * L_OPT, v, f_act, f_tot)
+    assert np.all(np.isfinite(rate))
+    # Zero power is enforced smoothly (a few hundredths of a watt of slack).
+    assert rate.min() > -0.05
+
+
+@pytest.mark.parametrize("key", sorted(me.METABOLIC_MODELS))
+def test_casadi_matches_numpy_with_finite_gradients(key: str) -> None:
+    x = ca.SX.sym("x", 6)  # e, a, l_M, v_M, F_act, F_M
+    rate = me.METABOLIC_MODELS[key](MUSCLE, x[0], x[1], x[2], x[3], x[4], x[5])
+    fun = ca.Function("f", [x], [rate, ca.gradient(rate, x)])
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        e, a = rng.uniform(0.01, 1.0, 2)
+        norm_l = rng.uniform(0.6, 1.5)
+        v = rng.uniform(-0.3, 0.3)
+        f_act, f_tot = forces(a, norm_l, v)
+        pt = [e, a, norm_l * L_OPT, v, f_act, f_tot]
+        value, grad = fun(pt)
+        assert float(value) == pytest.approx(me.METABOLIC_MODELS[key](MUSCLE, *pt), rel=1e-13)
+        assert np.all(np.isfinite(np.array(grad)))
+
+
+# -- OpenSim -----------------------------------------------------------------------------
+
+
+@pytest.mark.opensim
+def test_bhargava_matches_opensim(model: Model) -> None:
+    row = compare_metabolics(model, DEFAULT_OSIM_PATH, 50, 0)
+    print(f"\nBhargava rate: max {row.max_error:.2e}, rms {row.rms_error:.2e}, n {row.samples}")
+    assert row.passed, row
+
+
+@pytest.mark.opensim
+def test_bhargava_zero_rates_match_opensim(model: Model) -> None:
+    # Where eccentric work cancels the heat, OpenSim's rate is ~0 W and the relative row
+    # leaves it out: compare those absolutely.
+    a = metabolic_arrays(model, DEFAULT_OSIM_PATH, 50, 3)
+    small = np.abs(a["theirs"]) <= METABOLIC_FLOOR
+    assert small.sum() > 0
+    assert np.abs(a["ours"][small] - a["theirs"][small]).max() < 1e-9

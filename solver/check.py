@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 
 from solver.model import Model, load_model
-from solver.opensim_oracle.client import run_oracle
 
 DEFAULT_OSIM_PATH = Path(__file__).parent / "models" / "2D_gait.osim"
 
@@ -140,7 +139,9 @@ def check_model(
 
 
 def format_rows(rows: list[Row]) -> str:
-    head = f"{'quantity':<44} {'max err':>10} {'rms err':>10} {'max tol':>9} {'rms tol':>9}  unit  ok"
+    head = (
+        f"{'quantity':<44} {'max err':>10} {'rms err':>10} {'max tol':>9} {'rms tol':>9}  unit  ok"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
         rms_tol = f"{r.rms_tolerance:9.1e}" if r.rms_tolerance is not None else f"{'-':>9}"
@@ -154,7 +155,12 @@ def format_rows(rows: list[Row]) -> str:
 def cli_check_model(args: argparse.Namespace) -> int:
     rows = check_model(args.model, args.osim, args.states, args.seed)
     if args.json:
-        print(json.dumps({"passed": all(r.passed for r in rows), "rows": [r.as_dict() for r in rows]}, indent=1))
+        print(
+            json.dumps(
+                {"passed": all(r.passed for r in rows), "rows": [r.as_dict() for r in rows]},
+                indent=1,
+            )
+        )
     else:
         print(format_rows(rows))
     return 0 if all(r.passed for r in rows) else 1

@@ -38,7 +38,9 @@ def compare_inverse_dynamics(model: Model, osim: Path, n_states: int, seed: int)
     )
 
 
-def _geometry(model: Model, osim: Path, n_states: int, seed: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
+def _geometry(
+    model: Model, osim: Path, n_states: int, seed: int
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
     states = random_states(model, n_states, seed)
     return run_oracle("muscle_geometry", _request(model, osim, states)), states["q"]
 

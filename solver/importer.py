@@ -89,8 +89,9 @@ class _Frame:
 
     def point(self, r: Any) -> np.ndarray:
         c, s = math.cos(self.angle), math.sin(self.angle)
-        r = np.asarray(r, dtype=float)
-        return self.origin + np.array([c * r[0] - s * r[1], s * r[0] + c * r[1]])
+        v = np.asarray(r, dtype=float)
+        p: np.ndarray = self.origin + np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+        return p
 
 
 def _rot(angle: float, r: np.ndarray) -> np.ndarray:
@@ -98,7 +99,9 @@ def _rot(angle: float, r: np.ndarray) -> np.ndarray:
     return np.array([c * r[0] - s * r[1], s * r[0] + c * r[1]])
 
 
-def merge_segments(bodies: list[dict[str, Any]], joints: list[dict[str, Any]]) -> tuple[list[Segment], dict[str, _Frame]]:
+def merge_segments(
+    bodies: list[dict[str, Any]], joints: list[dict[str, Any]]
+) -> tuple[list[Segment], dict[str, _Frame]]:
     """Segments of the planar tree, with bodies on weld joints merged into their parents.
 
     Returns the segments in topological order and, for every OpenSim body, its frame in
@@ -120,7 +123,9 @@ def merge_segments(bodies: list[dict[str, Any]], joints: list[dict[str, Any]]) -
         else:
             pf = frame_of(j["parent"])
             angle_in_parent = j["orientation_in_parent"] - j["orientation_in_child"]
-            origin = np.asarray(j["location_in_parent"]) - _rot(angle_in_parent, np.asarray(j["location_in_child"]))
+            origin = np.asarray(j["location_in_parent"]) - _rot(
+                angle_in_parent, np.asarray(j["location_in_child"])
+            )
             frames[name] = _Frame(pf.segment, pf.angle + angle_in_parent, pf.point(origin))
         return frames[name]
 
@@ -152,9 +157,15 @@ def merge_segments(bodies: list[dict[str, Any]], joints: list[dict[str, Any]]) -
         mass = sum(body[b]["mass"] for b in parts)
         coms = {b: frames[b].point(body[b]["com"]) for b in parts}
         com = sum(body[b]["mass"] * coms[b] for b in parts) / mass
-        inertia = sum(body[b]["inertia_z"] + body[b]["mass"] * float(np.sum((coms[b] - com) ** 2)) for b in parts)
+        inertia = sum(
+            body[b]["inertia_z"] + body[b]["mass"] * float(np.sum((coms[b] - com) ** 2))
+            for b in parts
+        )
         j = by_child[name]
-        parent_frame = frames[j["parent"]] if j["parent"] != "ground" else _Frame("ground", 0.0, np.zeros(2))
+        parent_frame = (
+            frames[j["parent"]] if j["parent"] != "ground" else _Frame("ground", 0.0, np.zeros(2))
+        )
+        joint_at = parent_frame.point(j["location_in_parent"])
         segments.append(
             Segment(
                 name=name,
@@ -164,8 +175,11 @@ def merge_segments(bodies: list[dict[str, Any]], joints: list[dict[str, Any]]) -
                 parent=None if j["parent"] == "ground" else parent_frame.segment,
                 joint=j["name"],
                 coordinates=tuple(j["coordinates"]),
-                location_in_parent=tuple(float(x) for x in parent_frame.point(j["location_in_parent"])),  # type: ignore[arg-type]
-                location_in_child=(float(j["location_in_child"][0]), float(j["location_in_child"][1])),
+                location_in_parent=(float(joint_at[0]), float(joint_at[1])),
+                location_in_child=(
+                    float(j["location_in_child"][0]),
+                    float(j["location_in_child"][1]),
+                ),
                 orientation_in_parent=float(parent_frame.angle + j["orientation_in_parent"]),
                 orientation_in_child=float(j["orientation_in_child"]),
             )
@@ -185,7 +199,9 @@ def monomial_exponents(n_vars: int, degree: int) -> list[tuple[int, ...]]:
     return [e for e in itertools.product(range(degree + 1), repeat=n_vars) if sum(e) <= degree]
 
 
-def polynomial_design(q: np.ndarray, exponents: list[tuple[int, ...]]) -> tuple[np.ndarray, np.ndarray]:
+def polynomial_design(
+    q: np.ndarray, exponents: list[tuple[int, ...]]
+) -> tuple[np.ndarray, np.ndarray]:
     """Design matrices of l = Σ c_k Π q_j^e_kj [n × K] and of ∂l/∂q_j [k × n × K]."""
     n, k = q.shape
     value = np.ones((n, len(exponents)))
@@ -213,8 +229,15 @@ def fit_path(
     for degree in range(2, MAX_DEGREE + 1):
         exps = monomial_exponents(q.shape[1], degree)
         value, deriv = polynomial_design(q, exps)
-        a = np.vstack([value / FIT_TOLERANCE["length_rms"], *(-d / FIT_TOLERANCE["arm_rms"] for d in deriv)])
-        b = np.concatenate([length / FIT_TOLERANCE["length_rms"], *(moment_arm[:, j] / FIT_TOLERANCE["arm_rms"] for j in range(q.shape[1]))])
+        a = np.vstack(
+            [value / FIT_TOLERANCE["length_rms"], *(-d / FIT_TOLERANCE["arm_rms"] for d in deriv)]
+        )
+        b = np.concatenate(
+            [
+                length / FIT_TOLERANCE["length_rms"],
+                *(moment_arm[:, j] / FIT_TOLERANCE["arm_rms"] for j in range(q.shape[1])),
+            ]
+        )
         coef, *_ = np.linalg.lstsq(a, b, rcond=None)
         len_err = value @ coef - length
         arm_err = np.stack([-(d @ coef) for d in deriv], axis=1) - moment_arm
@@ -292,7 +315,12 @@ def import_model(osim_path: str | Path, grid: int | None = None) -> Model:
         crossed = tuple(names[i] for i in samples[f"{m['name']}__crossed"])
         if not crossed:
             raise ValueError(f"muscle {m['name']!r} crosses no coordinate")
-        fit = fit_path(crossed, samples[f"{m['name']}__q"], samples[f"{m['name']}__length"], samples[f"{m['name']}__moment_arm"])
+        fit = fit_path(
+            crossed,
+            samples[f"{m['name']}__q"],
+            samples[f"{m['name']}__length"],
+            samples[f"{m['name']}__moment_arm"],
+        )
         if _fit_score(fit) > 2.0:
             raise ValueError(
                 f"muscle {m['name']!r}: the polynomial path fit misses OpenSim's path "
@@ -306,7 +334,11 @@ def import_model(osim_path: str | Path, grid: int | None = None) -> Model:
     for c in desc["contacts"]:
         frame = frames[c["segment"]]
         loc = frame.point(c["location"])
-        contacts.append(ContactSphere(**{**c, "segment": frame.segment, "location": (float(loc[0]), float(loc[1]))}))
+        contacts.append(
+            ContactSphere(
+                **{**c, "segment": frame.segment, "location": (float(loc[0]), float(loc[1]))}
+            )
+        )
     actuators = tuple(CoordinateActuator(**a) for a in desc["actuators"])
     merged = sorted({b for b, f in frames.items() if f.segment != b})
     return Model(

@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 DEFAULT_MODEL_PATH = Path(__file__).parent / "models" / "gait2d.json"
 FORMAT_VERSION = 1
@@ -263,7 +263,10 @@ def _tuplify(value: Any) -> Any:
     return value
 
 
-def _build(cls: type, data: dict[str, Any], nested: dict[str, Any] | None = None) -> Any:
+_T = TypeVar("_T")
+
+
+def _build(cls: type[_T], data: dict[str, Any], nested: dict[str, Any] | None = None) -> _T:
     nested = nested or {}
     kwargs = {}
     for key, value in data.items():
@@ -274,7 +277,9 @@ def _build(cls: type, data: dict[str, Any], nested: dict[str, Any] | None = None
     try:
         return cls(**kwargs)
     except TypeError as exc:
-        raise ValueError(f"model file: bad {cls.__name__} entry {data.get('name', '')!r}: {exc}")
+        raise ValueError(
+            f"model file: bad {cls.__name__} entry {data.get('name', '')!r}: {exc}"
+        ) from exc
 
 
 def model_from_dict(data: dict[str, Any]) -> Model:

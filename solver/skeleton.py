@@ -81,9 +81,7 @@ def _scale(k: Any, v: Vec) -> Vec:
     return (k * v[0], k * v[1])
 
 
-def _relative(
-    kin: SegmentKinematics, r_local: Sequence[float]
-) -> tuple[Vec, Vec, Vec]:
+def _relative(kin: SegmentKinematics, r_local: Sequence[float]) -> tuple[Vec, Vec, Vec]:
     """Position, velocity and acceleration of a body-fixed offset, relative to the origin."""
     r = _rotate(kin.cos, kin.sin, r_local)
     v = _cross_z(kin.omega, r)
@@ -205,7 +203,11 @@ def inverse_dynamics(
                 n = n - _cross(_add(e.point, _scale(-1.0, o)), e.force) - e.moment
         for c in children[s.name]:
             f = _add(f, force[c.name])
-            n = n + moment[c.name] + _cross(_add(joint_point[c.name], _scale(-1.0, o)), force[c.name])
+            n = (
+                n
+                + moment[c.name]
+                + _cross(_add(joint_point[c.name], _scale(-1.0, o)), force[c.name])
+            )
         force[s.name], moment[s.name] = f, n
         idx = [model.coordinate_index(name) for name in s.coordinates]
         if s.parent is None:

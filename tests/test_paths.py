@@ -21,7 +21,10 @@ def test_moment_arm_is_minus_length_derivative(model: Model) -> None:
         for name, r in arms.items():
             e = np.zeros_like(q)
             e[model.coordinate_index(name)] = h
-            fd = (paths.muscle_tendon_length(model, m, q + e) - paths.muscle_tendon_length(model, m, q - e)) / (2 * h)
+            fd = (
+                paths.muscle_tendon_length(model, m, q + e)
+                - paths.muscle_tendon_length(model, m, q - e)
+            ) / (2 * h)
             assert r == pytest.approx(-fd, abs=1e-8)
 
 
@@ -31,7 +34,10 @@ def test_lengthening_speed_is_chain_rule(model: Model) -> None:
     qdot = rng.uniform(-3, 3, len(q))
     h = 1e-6
     for m in model.muscles:
-        fd = (paths.muscle_tendon_length(model, m, q + h * qdot) - paths.muscle_tendon_length(model, m, q - h * qdot)) / (2 * h)
+        fd = (
+            paths.muscle_tendon_length(model, m, q + h * qdot)
+            - paths.muscle_tendon_length(model, m, q - h * qdot)
+        ) / (2 * h)
         assert paths.lengthening_speed(model, m, q, qdot) == pytest.approx(fd, abs=1e-8)
 
 

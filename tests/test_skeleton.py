@@ -16,11 +16,20 @@ from solver.model import Coordinate, Model, Segment, load_model
 
 def pendulum_model(m: float = 2.0, length: float = 0.7, izz: float = 0.05) -> Model:
     """A planar root (held still) carrying one pendulum of mass m at distance ``length``."""
-    base = Segment("base", 1.0, (0.0, 0.0), 0.01, None, "free", ("rz", "tx", "ty"), (0.0, 0.0), (0.0, 0.0))
-    pend = Segment("pend", m, (0.0, -length), izz, "base", "pin", ("theta",), (0.1, 0.2), (0.0, 0.0))
+    base = Segment(
+        "base", 1.0, (0.0, 0.0), 0.01, None, "free", ("rz", "tx", "ty"), (0.0, 0.0), (0.0, 0.0)
+    )
+    pend = Segment(
+        "pend", m, (0.0, -length), izz, "base", "pin", ("theta",), (0.1, 0.2), (0.0, 0.0)
+    )
     coords = tuple(
         Coordinate(n, k, (-9.0, 9.0), (-1.0, 1.0))
-        for n, k in (("rz", "rotational"), ("tx", "translational"), ("ty", "translational"), ("theta", "rotational"))
+        for n, k in (
+            ("rz", "rotational"),
+            ("tx", "translational"),
+            ("ty", "translational"),
+            ("theta", "rotational"),
+        )
     )
     full = load_model()
     return Model(
@@ -62,13 +71,19 @@ def test_external_force_enters_as_jacobian_transpose(model: Model) -> None:
     jac = ca.Function("J", [q], [ca.jacobian(ca.vertcat(*p), q)])
     rng = np.random.default_rng(3)
     qv = np.array([rng.uniform(*c.working_range) for c in model.coordinates])
-    pos = skeleton.point_kinematics(skeleton.segment_kinematics(model, qv, np.zeros(10)), sphere.segment, sphere.location).pos
+    pos = skeleton.point_kinematics(
+        skeleton.segment_kinematics(model, qv, np.zeros(10)), sphere.segment, sphere.location
+    ).pos
     f = (30.0, 700.0)
     zero = np.zeros(len(model.coordinates))
-    with_f = skeleton.inverse_dynamics(model, qv, zero, zero, [skeleton.ExternalForce(sphere.segment, pos, f)])
+    with_f = skeleton.inverse_dynamics(
+        model, qv, zero, zero, [skeleton.ExternalForce(sphere.segment, pos, f)]
+    )
     without = skeleton.inverse_dynamics(model, qv, zero, zero)
     expected = -np.asarray(jac(qv)).T @ np.array(f)
-    np.testing.assert_allclose(np.array(with_f) - np.array(without), expected, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(
+        np.array(with_f) - np.array(without), expected, rtol=1e-10, atol=1e-9
+    )
 
 
 def test_mass_matrix_symmetric_positive_definite(model: Model) -> None:
@@ -94,7 +109,13 @@ def test_inverse_dynamics_jacobian_matches_finite_differences(model: Model) -> N
         xv = np.concatenate([q, rng.uniform(-3, 3, n), rng.uniform(-20, 20, n)])
         jac = np.asarray(jf(xv))
         h = 1e-6
-        fd = np.stack([(np.asarray(f(xv + h * e)) - np.asarray(f(xv - h * e))).ravel() / (2 * h) for e in np.eye(3 * n)], axis=1)
+        fd = np.stack(
+            [
+                (np.asarray(f(xv + h * e)) - np.asarray(f(xv - h * e))).ravel() / (2 * h)
+                for e in np.eye(3 * n)
+            ],
+            axis=1,
+        )
         scale = np.maximum(np.abs(jac), 1.0)
         assert np.max(np.abs(jac - fd) / scale) < 1e-5
 

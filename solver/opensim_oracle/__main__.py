@@ -18,7 +18,9 @@ def _tasks() -> dict[str, Callable[[dict[str, Any]], dict[str, np.ndarray]]]:
 
 def main(argv: list[str]) -> int:
     if len(argv) != 3:
-        print("usage: python -m solver.opensim_oracle TASK REQUEST.json RESULT.npz", file=sys.stderr)
+        print(
+            "usage: python -m solver.opensim_oracle TASK REQUEST.json RESULT.npz", file=sys.stderr
+        )
         return 2
     task, request_path, result_path = argv
     tasks = _tasks()
@@ -27,7 +29,8 @@ def main(argv: list[str]) -> int:
         return 2
     with open(request_path) as f:
         request = json.load(f)
-    result = tasks[task](request)
+    # Any: numpy's stub would check the arrays against savez's own ``allow_pickle: bool``.
+    result: dict[str, Any] = tasks[task](request)
     np.savez(result_path, **result)
     return 0
 

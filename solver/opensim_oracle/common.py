@@ -42,7 +42,9 @@ def set_coordinates(
     model.realizePosition(state)
 
 
-def mobility_order(model: osim.Model, state: osim.State, coords: Sequence[osim.Coordinate]) -> list[int]:
+def mobility_order(
+    model: osim.Model, state: osim.State, coords: Sequence[osim.Coordinate]
+) -> list[int]:
     """Index in ``state.getU()`` of each coordinate's speed (found by setting it)."""
     order = []
     for c in coords:

@@ -71,7 +71,7 @@ def _describe_joint(joint: osim.Joint) -> dict[str, Any]:
 
 def _describe_body(body: osim.Body) -> dict[str, Any]:
     inertia = body.get_inertia()
-    ixx, iyy, izz, ixy, ixz, iyz = (float(inertia.get(i)) for i in range(6))
+    _ixx, _iyy, izz, _ixy, ixz, iyz = (float(inertia.get(i)) for i in range(6))
     if abs(ixz) > 1e-12 or abs(iyz) > 1e-12:
         raise Unsupported(f"body {body.getName()!r}: inertia couples z with x or y")
     return {
@@ -109,7 +109,9 @@ def _describe_contact(model: osim.Model, c: osim.SmoothSphereHalfSpaceForce) -> 
     half = osim.ContactHalfSpace.safeDownCast(c.getConnectee("half_space"))
     if sphere is None or half is None:
         raise Unsupported(f"contact {c.getName()!r}: needs a ContactSphere and a ContactHalfSpace")
-    if half.getFrame().getName() != "ground" or any(abs(x) > 1e-12 for x in _vec3(half.get_location())):
+    if half.getFrame().getName() != "ground" or any(
+        abs(x) > 1e-12 for x in _vec3(half.get_location())
+    ):
         raise Unsupported(f"contact {c.getName()!r}: the half-space must be the ground at y = 0")
     o = _vec3(half.get_orientation())
     if abs(o[0]) > 1e-12 or abs(o[1]) > 1e-12 or abs(o[2] + math.pi / 2) > 1e-9:
@@ -158,7 +160,9 @@ def describe(request: dict[str, Any]) -> dict[str, np.ndarray]:
             raise Unsupported(f"coordinate {c.getName()!r} is coupled; only free coordinates")
         if c.getLocked(model.getWorkingState()) or c.get_prescribed():
             raise Unsupported(f"coordinate {c.getName()!r} is locked or prescribed")
-        coords.append({"name": c.getName(), "kind": kind, "range": [c.getRangeMin(), c.getRangeMax()]})
+        coords.append(
+            {"name": c.getName(), "kind": kind, "range": [c.getRangeMin(), c.getRangeMax()]}
+        )
     muscles, contacts, actuators = [], [], []
     for comp in model.getComponentsList():
         force = osim.Force.safeDownCast(comp)
@@ -166,18 +170,24 @@ def describe(request: dict[str, Any]) -> dict[str, np.ndarray]:
             continue
         kind = force.getConcreteClassName()
         if kind not in KNOWN_FORCES:
-            raise Unsupported(f"force {force.getName()!r} is a {kind}, which the importer does not model")
+            raise Unsupported(
+                f"force {force.getName()!r} is a {kind}, which the importer does not model"
+            )
         if kind == "DeGrooteFregly2016Muscle":
             m = osim.DeGrooteFregly2016Muscle.safeDownCast(force)
             props = _muscle_properties(m)
             for key in ("max_isometric_force", "optimal_fiber_length", "max_contraction_velocity"):
                 if not props[key] > 0:
-                    raise Unsupported(f"muscle {m.getName()!r}: {key} = {props[key]} must be positive")
+                    raise Unsupported(
+                        f"muscle {m.getName()!r}: {key} = {props[key]} must be positive"
+                    )
             if not props["tendon_slack_length"] >= 0:
                 raise Unsupported(f"muscle {m.getName()!r}: tendon_slack_length is negative")
             muscles.append(props)
         elif kind == "SmoothSphereHalfSpaceForce":
-            contacts.append(_describe_contact(model, osim.SmoothSphereHalfSpaceForce.safeDownCast(force)))
+            contacts.append(
+                _describe_contact(model, osim.SmoothSphereHalfSpaceForce.safeDownCast(force))
+            )
         else:
             a = osim.CoordinateActuator.safeDownCast(force)
             actuators.append(
@@ -233,11 +243,11 @@ def path_samples(request: dict[str, Any]) -> dict[str, np.ndarray]:
         m = _muscle(model, mname)
         crossed = []
         for j in candidates:
-            arms = []
+            probe_arms = []
             for q in probes:
                 set_coordinates(model, state, coords, q)
-                arms.append(m.computeMomentArm(state, coords[j]))
-            if max(abs(a) for a in arms) > 1e-6:
+                probe_arms.append(m.computeMomentArm(state, coords[j]))
+            if max(abs(a) for a in probe_arms) > 1e-6:
                 crossed.append(j)
         axes = [np.linspace(ranges[j, 0], ranges[j, 1], request["grid"]) for j in crossed]
         grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(crossed), -1).T

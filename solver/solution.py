@@ -18,7 +18,8 @@ its last sample is its first with the legs swapped and ``pelvis_tx`` advanced.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+import json
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -292,3 +293,179 @@ def load(path: str | Path) -> GaitCycle:
             speed_m_s=float(data["speed_m_s"]),
             half_cycle=bool(data["half_cycle"]),
         )
+
+
+SOLUTION_FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Violation:
+    """A constraint that the returned point violates: block, row and point, by how much."""
+
+    constraint: str
+    point: int
+    amount: float
+
+    def __str__(self) -> str:
+        return f"{self.constraint} at point {self.point}: {self.amount:.3g}"
+
+
+@dataclass(frozen=True, eq=False)
+class GaitSolution:
+    """The result of one inner solve (:func:`solver.problem.solve`).
+
+    Attributes
+    ----------
+    cycle : the full gait cycle (half cycle mirrored), see :class:`GaitCycle`.
+    activations : (N, n_m) muscle activations over the full cycle [-].
+    actuator_torques : (N, n_act) ideal actuator torques (lumbar) [N·m].
+    actuator_names : names of the actuators.
+    success : IPOPT converged to its tolerance.
+    status : IPOPT's return status (``Solve_Succeeded``, ``Maximum_Iterations_Exceeded``…).
+    iterations : IPOPT iterations.
+    wall_time_s : wall time of the solve [s] (not counting the build).
+    objective : Σ wᵢ Jᵢ + regularisation at the solution.
+    criteria : every criterion's unweighted value, by key (see :mod:`solver.criteria`).
+    weights : the weights of the solve, by key.
+    regularisation : the fixed regularisation term.
+    stride_length_m, stride_duration_s : of the full cycle [m], [s].
+    config : the problem configuration (a plain dict).
+    variables, lam_x, lam_g : the NLP's scaled variables and multipliers (warm starts).
+    violations : the largest constraint violations (empty when within tolerance).
+    at_bounds : variables pinned at a bound (name@point and which bound).
+    """
+
+    cycle: GaitCycle
+    activations: FloatArray
+    actuator_torques: FloatArray
+    actuator_names: tuple[str, ...]
+    success: bool
+    status: str
+    iterations: int
+    wall_time_s: float
+    objective: float
+    criteria: dict[str, float]
+    weights: dict[str, float]
+    regularisation: float
+    stride_length_m: float
+    stride_duration_s: float
+    config: dict[str, Any]
+    variables: FloatArray
+    lam_x: FloatArray
+    lam_g: FloatArray
+    violations: tuple[Violation, ...] = ()
+    at_bounds: tuple[str, ...] = ()
+
+    @property
+    def weighted(self) -> dict[str, float]:
+        """wᵢ Jᵢ by criterion key."""
+        return {k: self.weights[k] * v for k, v in self.criteria.items()}
+
+    @property
+    def speed_m_s(self) -> float:
+        return self.cycle.speed_m_s
+
+    @property
+    def joint_powers(self) -> FloatArray:
+        """(N, n_q) joint powers τ·q̇ [W] (positive: generated)."""
+        return np.asarray(self.cycle.joint_moments * self.cycle.speeds, dtype=np.float64)
+
+    def diagnosis(self) -> str:
+        """Why a solve failed, in terms a user can act on (empty when it succeeded)."""
+        if self.success:
+            return ""
+        lines = [f"IPOPT ended with {self.status} after {self.iterations} iterations."]
+        if self.violations:
+            lines.append("Largest constraint violations:")
+            lines += [f"  {v}" for v in self.violations]
+        if self.at_bounds:
+            lines.append("Variables pinned at their bounds:")
+            lines += [f"  {b}" for b in self.at_bounds[:10]]
+            if len(self.at_bounds) > 10:
+                lines.append(f"  … and {len(self.at_bounds) - 10} more")
+        return "\n".join(lines)
+
+    def summary(self) -> dict[str, Any]:
+        """Everything but the arrays, JSON-ready."""
+        return {
+            "success": self.success,
+            "status": self.status,
+            "iterations": self.iterations,
+            "wall_time_s": self.wall_time_s,
+            "objective": self.objective,
+            "criteria": dict(self.criteria),
+            "weighted": self.weighted,
+            "weights": dict(self.weights),
+            "regularisation": self.regularisation,
+            "speed_m_s": self.speed_m_s,
+            "stride_length_m": self.stride_length_m,
+            "stride_duration_s": self.stride_duration_s,
+            "config": dict(self.config),
+            "violations": [asdict(v) for v in self.violations],
+            "at_bounds": list(self.at_bounds),
+        }
+
+
+def save_solution(solution: GaitSolution, path: str | Path) -> Path:
+    """Write a solution to ``.npz``: the cycle's keys (so :func:`load` reads it as a
+    :class:`GaitCycle`), plus ``solution_json`` (the :meth:`GaitSolution.summary`),
+    ``solution_format_version``, ``activations``, ``actuator_torques``,
+    ``actuator_names``, ``variables``, ``lam_x``, ``lam_g``. Lossless (float64, JSON
+    floats round-trip exactly)."""
+    path = save(solution.cycle, path)
+    with np.load(path, allow_pickle=False) as data:
+        payload = {k: data[k] for k in data.files}
+    payload.update(
+        solution_format_version=np.int64(SOLUTION_FORMAT_VERSION),
+        solution_json=np.array(json.dumps(solution.summary())),
+        activations=np.asarray(solution.activations, dtype=np.float64),
+        actuator_torques=np.asarray(solution.actuator_torques, dtype=np.float64),
+        actuator_names=np.array(solution.actuator_names, dtype=np.str_),
+        variables=np.asarray(solution.variables, dtype=np.float64),
+        lam_x=np.asarray(solution.lam_x, dtype=np.float64),
+        lam_g=np.asarray(solution.lam_g, dtype=np.float64),
+    )
+    np.savez(path, **payload)
+    return path
+
+
+def load_solution(path: str | Path) -> GaitSolution:
+    """Read a :class:`GaitSolution` written by :func:`save_solution`.
+
+    Raises
+    ------
+    ValueError
+        Not a solution file (a bare gait cycle, a wrong version, missing keys).
+    """
+    cycle = load(path)
+    with np.load(Path(path), allow_pickle=False) as data:
+        if "solution_json" not in data.files:
+            raise ValueError(f"{path} holds a gait cycle, not a solution")
+        version = int(data["solution_format_version"])
+        if version != SOLUTION_FORMAT_VERSION:
+            raise ValueError(f"{path}: solution format {version}, expected {SOLUTION_FORMAT_VERSION}")
+        meta = json.loads(str(data["solution_json"]))
+        arrays = {k: np.array(data[k]) for k in ("activations", "actuator_torques", "variables", "lam_x", "lam_g")}
+        names = tuple(str(s) for s in data["actuator_names"])
+    return GaitSolution(
+        cycle=cycle,
+        activations=arrays["activations"],
+        actuator_torques=arrays["actuator_torques"],
+        actuator_names=names,
+        success=bool(meta["success"]),
+        status=str(meta["status"]),
+        iterations=int(meta["iterations"]),
+        wall_time_s=float(meta["wall_time_s"]),
+        objective=float(meta["objective"]),
+        criteria={k: float(v) for k, v in meta["criteria"].items()},
+        weights={k: float(v) for k, v in meta["weights"].items()},
+        regularisation=float(meta["regularisation"]),
+        stride_length_m=float(meta["stride_length_m"]),
+        stride_duration_s=float(meta["stride_duration_s"]),
+        config=dict(meta["config"]),
+        variables=arrays["variables"],
+        lam_x=arrays["lam_x"],
+        lam_g=arrays["lam_g"],
+        violations=tuple(Violation(**v) for v in meta["violations"]),
+        at_bounds=tuple(meta["at_bounds"]),
+    )

@@ -30,6 +30,18 @@ def _run_evaluate(args: argparse.Namespace) -> int:
     return cli_evaluate(args)
 
 
+def _run_solve(args: argparse.Namespace) -> int:
+    from tuner.inner import cli_solve
+
+    return cli_solve(args)
+
+
+def _run_validate(args: argparse.Namespace) -> int:
+    from tuner.inner import cli_validate
+
+    return cli_validate(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="gaittune",
@@ -58,6 +70,26 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("--model", default=None, help="project model file (default: built in)")
     chk.add_argument("--osim", default=None, help="OpenSim model (default: built in)")
     chk.set_defaults(run=_run_check_model)
+
+    sol = commands.add_parser("solve", help="predict a gait for one set of weights")
+    sol.add_argument("--weights", default="cot=1", help="criterion=weight,… (default cot=1)")
+    sol.add_argument("--mesh", type=int, default=50, help="mesh intervals (default 50)")
+    sol.add_argument("--scheme", default="trapezoidal", help="trapezoidal | hermite_simpson")
+    sol.add_argument("--speed", default="1.2", help="imposed speed [m/s] or 'free'")
+    sol.add_argument("--guess", default="normative", help="normative | tracking | SOLUTION.npz")
+    sol.add_argument("--normative", default=None, help="normative set (guess, tracking)")
+    sol.add_argument("--out", default="out", help="output folder (default ./out)")
+    sol.add_argument("--json", action="store_true", help="print the summary as JSON")
+    sol.set_defaults(run=_run_solve)
+
+    val = commands.add_parser("validate", help="forward-integrate solutions (transcription error)")
+    val.add_argument("--mesh", default="25,50,100", help="mesh intervals, comma-separated")
+    val.add_argument("--weights", default="muscle_activity=1", help="criterion=weight,…")
+    val.add_argument("--scheme", default="trapezoidal", help="trapezoidal | hermite_simpson")
+    val.add_argument("--speed", type=float, default=1.2, help="imposed speed [m/s]")
+    val.add_argument("--normative", default=None, help="normative set (guess)")
+    val.add_argument("--json", action="store_true", help="also print the rows as JSON")
+    val.set_defaults(run=_run_validate)
 
     ev = commands.add_parser("evaluate", help="score a gait against normative data")
     ev.add_argument("solution", help="a saved gait cycle or solution")

@@ -1,0 +1,158 @@
+"""Initial guesses for the inner problem.
+
+- :func:`from_kinematics`: joint angles of a normative set over the gait cycle (right leg
+  from right heel strike; the left leg is the same curve half a cycle later), pelvis
+  translation from the speed, the pelvis height that puts the lowest sphere on the ground,
+  velocities and accelerations by periodic differentiation, activations and excitations
+  at 0.1. A data-informed guess converges far more reliably than a quasi-random one
+  (Falisse et al. 2019; Lin & Pandy 2017, `001_*.txt`, for tracking solutions as guesses).
+- :func:`from_solution`: a previous solution, resampled to this problem's points, with
+  its IPOPT multipliers when the problem is the same (warm start).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict
+
+import numpy as np
+
+from solver import skeleton
+from solver.problem import BuiltProblem, Guess
+from solver.solution import GaitSolution
+
+#: Penetration [m] of the lowest sphere in the guess: about the static depth in stance.
+GUESS_PENETRATION_M = 0.004
+GUESS_ACTIVATION = 0.1
+
+
+def half_cycle_duration_guess(speed_m_s: float) -> float:
+    """Step time [s] from the speed: step length ≈ 0.45 + 0.2·v m (a fit to adult walking
+    between 0.8 and 1.8 m/s, Grieve 1968's near-linear step length–speed relation)."""
+    return (0.45 + 0.2 * speed_m_s) / speed_m_s
+
+
+def _periodic_derivative(values: np.ndarray, dt: float) -> np.ndarray:
+    """Central differences of samples of a periodic signal (last sample = first)."""
+    core = values[..., :-1]
+    d = (np.roll(core, -1, axis=-1) - np.roll(core, 1, axis=-1)) / (2 * dt)
+    return np.concatenate([d, d[..., :1]], axis=-1)
+
+
+def from_kinematics(
+    problem: BuiltProblem,
+    curves: Mapping[str, np.ndarray],
+    speed_m_s: float,
+    duration_s: float | None = None,
+) -> Guess:
+    """A guess from joint-angle curves over the full gait cycle.
+
+    Parameters
+    ----------
+    problem : the built problem the guess is for.
+    curves : by right-side or midline coordinate name (``hip_flexion_r``, ``knee_angle_r``,
+        ``ankle_angle_r``, ``pelvis_tilt``, ``lumbar``), the coordinate [rad] at uniformly
+        spaced phases from 0 to 1 of the cycle (right heel strike to right heel strike,
+        both ends included), in OpenSim's signs. Missing coordinates are held at 0.
+    speed_m_s : walking speed [m/s].
+    duration_s : half-cycle duration T [s] (default :func:`half_cycle_duration_guess`).
+    """
+    model = problem.model
+    names = model.coordinate_names
+    known = set(names)
+    for name in curves:
+        if name not in known:
+            raise ValueError(f"guess curve for unknown coordinate {name!r}")
+    T = duration_s if duration_s is not None else half_cycle_duration_guess(speed_m_s)
+    tau = problem.transcription.tau
+    n_full = 2 * (len(tau) - 1) + 1
+    phase_full = np.linspace(0.0, 1.0, n_full)
+    nq = len(names)
+    q_full = np.zeros((nq, n_full))
+    for j, name in enumerate(names):
+        source, shift = name, 0.0
+        if name.endswith("_l"):
+            source, shift = name[:-2] + "_r", 0.5
+        if source in curves:
+            c = np.asarray(curves[source], float)
+            grid = np.linspace(0.0, 1.0, len(c))
+            q_full[j] = np.interp((phase_full + shift) % 1.0, grid, c)
+    tx, ty = model.coordinate_index("pelvis_tx"), model.coordinate_index("pelvis_ty")
+    q_full[tx] = speed_m_s * 2 * T * phase_full
+    lo, hi = model.coordinates[ty].working_range
+    q_full[ty] = 0.5 * (lo + hi)
+    kin = skeleton.segment_kinematics(model, q_full, np.zeros_like(q_full))
+    lowest = np.min(
+        [skeleton.point_kinematics(kin, c.segment, c.location).pos[1] - c.radius for c in model.contacts],
+        axis=0,
+    )
+    # Lift or lower the whole body so the lowest sphere just touches, then smooth the
+    # height with a short periodic moving average so the velocities stay plausible.
+    ty_raw = q_full[ty] - lowest - GUESS_PENETRATION_M
+    kernel = np.ones(5) / 5
+    core = ty_raw[:-1]
+    ty_smooth = np.convolve(np.concatenate([core[-2:], core, core[:2]]), kernel, mode="valid")
+    q_full[ty] = np.append(ty_smooth, ty_smooth[0])
+    dt = 2 * T / (n_full - 1)
+    qdot_full = _periodic_derivative(q_full - np.outer(q_full[:, -1] - q_full[:, 0], phase_full), dt)
+    qdot_full[tx] = speed_m_s
+    qddot_full = _periodic_derivative(qdot_full, dt)
+    n = len(tau)
+    q, qdot, qddot = q_full[:, :n], qdot_full[:, :n], qddot_full[:, :n]
+    q = _clip_rows(problem, q, "q:")
+    qdot = _clip_rows(problem, qdot, "qdot:")
+    qddot = _clip_rows(problem, qddot, "qddot:")
+    nm, na = len(model.muscles), len(model.actuators)
+    a = np.full((nm, n), GUESS_ACTIVATION)
+    states = np.vstack([q, qdot, a])
+    controls = np.vstack([np.full((nm, n), GUESS_ACTIVATION), np.zeros((na, n)), qddot])
+    return Guess(states, controls, T, speed_m_s)
+
+
+def _clip_rows(problem: BuiltProblem, values: np.ndarray, prefix: str) -> np.ndarray:
+    """Clip rows of states or controls named ``prefix…`` to their SI bounds."""
+    in_states = prefix in ("q:", "qdot:", "a:")
+    names = problem.state_names if in_states else problem.control_names
+    lo, hi = problem.x_bounds if in_states else problem.u_bounds
+    rows = [i for i, s in enumerate(names) if s.startswith(prefix)]
+    return np.clip(values, lo[rows][:, None], hi[rows][:, None])
+
+
+def from_solution(problem: BuiltProblem, solution: GaitSolution) -> Guess:
+    """A guess from a previous solution.
+
+    Solved by the same configuration: its variables and IPOPT multipliers as they are
+    (a warm start). Otherwise: its half cycle resampled to this problem's points, without
+    multipliers.
+    """
+    duration, speed, x, u = resample_solution(problem, solution)
+    if _same_problem(problem, solution):
+        return Guess(x, u, duration, speed, solution.lam_x, solution.lam_g)
+    return Guess(x, u, duration, speed)
+
+
+def _same_problem(problem: BuiltProblem, solution: GaitSolution) -> bool:
+    return solution.config == asdict(problem.config) and solution.variables.size == problem.lbx.size
+
+
+def resample_solution(problem: BuiltProblem, solution: GaitSolution) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """(T, speed, states, controls) of ``solution`` at ``problem``'s points (SI)."""
+    if _same_problem(problem, solution):
+        return problem.unpack(solution.variables, solution.speed_m_s)
+    cycle = solution.cycle
+    half = (len(cycle.time) + 1) // 2
+    t_half = cycle.time[:half] - cycle.time[0]
+    duration = float(t_half[-1])
+    t = problem.transcription.tau * duration
+    na = len(problem.model.actuators)
+
+    def resample(values: np.ndarray) -> np.ndarray:
+        return np.array([np.interp(t, t_half, col) for col in values[:half].T])
+
+    q = resample(cycle.coordinates)
+    qdot = resample(cycle.speeds)
+    a = resample(solution.activations)
+    e = resample(cycle.excitations)
+    tau = resample(solution.actuator_torques) if na else np.zeros((0, len(t)))
+    qddot = np.gradient(qdot, t, axis=1)
+    return duration, cycle.speed_m_s, np.vstack([q, qdot, a]), np.vstack([e, tau, qddot])

@@ -1,0 +1,152 @@
+"""The musculoskeletal model at one collocation point, as one named CasADi Function.
+
+Implicit skeleton dynamics (Falisse et al. 2019, PLOS One; `004_*.txt`): q̈ is a control
+and the inverse-dynamics residual ``ID(q, q̇, q̈, F_contact) − τ_muscles − τ_actuators −
+τ_knee_limit`` is a path constraint. Everything a criterion or a report needs at a node is
+an output of the same function, so the NLP evaluates the model once per point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from solver import contact, metabolics, muscles, paths, skeleton
+from solver.model import Model
+
+INPUTS = ("q", "qdot", "qddot", "a", "e", "tau_act")
+OUTPUTS = (
+    "residual",
+    "adot",
+    "grf",
+    "grf_rate",
+    "head_acc",
+    "metabolic",
+    "knee_limit",
+    "sphere_gap",
+    "moments",
+    "muscle_force",
+    "actuator_power",
+)
+
+
+@dataclass(frozen=True)
+class NodeLayout:
+    """Sizes of the node function's inputs (``n_q``, ``n_m`` muscles, ``n_act`` actuators)."""
+
+    n_q: int
+    n_m: int
+    n_act: int
+
+
+def layout(model: Model) -> NodeLayout:
+    return NodeLayout(len(model.coordinates), len(model.muscles), len(model.actuators))
+
+
+def foot_of(segment: str) -> int:
+    """0 for the right foot, 1 for the left (by the segment name's suffix)."""
+    if segment.endswith("_r"):
+        return 0
+    if segment.endswith("_l"):
+        return 1
+    raise ValueError(f"contact segment {segment!r} is neither right (_r) nor left (_l)")
+
+
+def knee_coordinates(model: Model) -> tuple[str, str]:
+    """(right, left) knee coordinate names."""
+    names = model.coordinate_names
+    for side in ("_r", "_l"):
+        if f"knee_angle{side}" not in names:
+            raise ValueError(f"model has no coordinate knee_angle{side} for the knee limit")
+    return ("knee_angle_r", "knee_angle_l")
+
+
+def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Function:
+    """Named CasADi Function ``node(q, qdot, qddot, a, e, tau_act) -> (...)``.
+
+    Outputs
+    -------
+    residual : [n_q] inverse-dynamics residual [N·m | N] (zero when the dynamics hold).
+    adot : [n_m] activation rates [1/s] (De Groote et al. 2016).
+    grf : [4] ground reaction force (right x, right y, left x, left y) [N].
+    grf_rate : [4] its exact time derivative ∂F/∂q·q̇ + ∂F/∂q̇·q̈ [N/s].
+    head_acc : [2] head point acceleration (x, y) [m/s²].
+    metabolic : [n_m] metabolic rate per muscle [W] (``metabolic_model``).
+    knee_limit : [2] knee limit torque (right, left) [N·m].
+    sphere_gap : [n_contacts] height of each sphere's bottom above ground [m].
+    moments : [n_q] net generalised force of muscles, actuators and limits [N·m | N].
+    muscle_force : [n_m] tendon forces [N].
+    actuator_power : [n_act] mechanical power of each actuator, τ·q̇ [W].
+    """
+    lay = layout(model)
+    rate_fn = metabolics.metabolic_model(metabolic_model)
+    q = ca.SX.sym("q", lay.n_q)
+    qdot = ca.SX.sym("qdot", lay.n_q)
+    qddot = ca.SX.sym("qddot", lay.n_q)
+    a = ca.SX.sym("a", lay.n_m)
+    e = ca.SX.sym("e", lay.n_m)
+    tau_act = ca.SX.sym("tau_act", lay.n_act)
+
+    kin = skeleton.segment_kinematics(model, q, qdot, qddot)
+    external, grf_parts, gaps = [], [[0, 0], [0, 0]], []
+    for sphere in model.contacts:
+        pk = skeleton.point_kinematics(kin, sphere.segment, sphere.location)
+        f = contact.contact_force(sphere, pk.pos[0], pk.pos[1], pk.vel[0], pk.vel[1], kin[sphere.segment].omega)
+        external.append(skeleton.ExternalForce(sphere.segment, (f.px, f.py), (f.fx, f.fy)))
+        side = foot_of(sphere.segment)
+        grf_parts[side][0] += f.fx
+        grf_parts[side][1] += f.fy
+        gaps.append(pk.pos[1] - sphere.radius)
+    grf = ca.vertcat(grf_parts[0][0], grf_parts[0][1], grf_parts[1][0], grf_parts[1][1])
+    grf_rate = ca.jtimes(grf, ca.vertcat(q, qdot), ca.vertcat(qdot, qddot))
+
+    tau_id = ca.vertcat(*skeleton.inverse_dynamics(model, q, qdot, qddot, external))
+
+    moments = [ca.SX(0)] * lay.n_q
+    forces, rates = [], []
+    for i, m in enumerate(model.muscles):
+        l_mt = paths.muscle_tendon_length(model, m, q)
+        v_mt = paths.lengthening_speed(model, m, q, qdot)
+        st = muscles.muscle_tendon_force(m, a[i], l_mt, v_mt)
+        for name, r in paths.moment_arms(model, m, q).items():
+            j = model.coordinate_index(name)
+            moments[j] = moments[j] + r * st.tendon_force
+        forces.append(st.tendon_force)
+        rates.append(
+            rate_fn(m, e[i], a[i], st.fiber_length, st.fiber_velocity, st.fiber.active, st.fiber.total)
+        )
+    act_power = []
+    for k, act in enumerate(model.actuators):
+        j = model.coordinate_index(act.coordinate)
+        moments[j] = moments[j] + tau_act[k]
+        act_power.append(tau_act[k] * qdot[j])
+    limits = []
+    for name in knee_coordinates(model):
+        j = model.coordinate_index(name)
+        t = skeleton.knee_limit_torque(model, q[j], qdot[j])
+        moments[j] = moments[j] + t
+        limits.append(t)
+    moments_v = ca.vertcat(*moments)
+    adot = ca.vertcat(*(muscles.muscle_activation_rate(m, e[i], a[i]) for i, m in enumerate(model.muscles)))
+    head = skeleton.point_kinematics(kin, model.head.segment, model.head.location)
+
+    return ca.Function(
+        "node",
+        [q, qdot, qddot, a, e, tau_act],
+        [
+            tau_id - moments_v,
+            adot,
+            grf,
+            grf_rate,
+            ca.vertcat(*head.acc),
+            ca.vertcat(*rates),
+            ca.vertcat(*limits),
+            ca.vertcat(*gaps),
+            moments_v,
+            ca.vertcat(*forces),
+            ca.vertcat(*act_power),
+        ],
+        list(INPUTS),
+        list(OUTPUTS),
+    )

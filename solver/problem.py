@@ -1,0 +1,585 @@
+"""The inner problem: predict a periodic walking gait for one set of criterion weights.
+
+Direct collocation of the muscle-driven planar model (CasADi + IPOPT):
+
+- states q, q̇, activations a; controls excitations e, actuator torques and q̈ (implicit
+  skeleton dynamics: the inverse-dynamics residual is a path constraint, no residual
+  actuators on the pelvis; Falisse et al. 2019, `004_*.txt`);
+- half a gait cycle with left–right symmetry: the final states and controls equal the
+  initial ones with the legs swapped and pelvis_tx advanced by speed × T (Moco's
+  example2DWalking); final time T free; speed imposed (a parameter) or free;
+- cost Σ wᵢ Jᵢ over :data:`solver.criteria.CRITERIA` plus a small fixed regularisation.
+
+**Build once, solve many.** The weights, the imposed speed and the tracking targets are
+NLP parameters: a :class:`BuiltProblem` (cached by its :class:`ProblemConfig`) is solved
+again with new weights without rebuilding.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from solver import criteria
+from solver.model import Model, load_model
+from solver.node import layout, node_function
+from solver.solution import GaitCycle, GaitSolution, Violation, assemble_full_cycle, mirror_indices
+from solver.transcription import Transcription
+
+SPEED_MODES = ("imposed", "free")
+DEFAULT_SPEED_M_S = 1.2
+
+# Bounds and scales of the variables (SI units). Coordinates are bounded by the model's
+# working ranges: the muscle path fits are valid there and nowhere else.
+SPEED_BOUNDS_M_S = (0.4, 2.5)
+DURATION_BOUNDS_S = (0.2, 1.2)
+ROT_SPEED_MAX = 20.0
+TRANS_SPEED_BOUNDS = {"pelvis_tx": (0.0, 4.0), "pelvis_ty": (-2.0, 2.0)}
+ROT_ACC_MAX = 800.0
+TRANS_ACC_MAX = 80.0
+# A sphere may sink at most this far [m]: the smoothed Hertz force of the heel sphere
+# reaches about body weight at 8 mm, so 3 cm is never needed by a walk.
+MAX_PENETRATION_M = 0.03
+# Constraint violations (scaled) below this are not reported as a failure's cause.
+VIOLATION_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class ProblemConfig:
+    """Everything that shapes the NLP (and so its cache key).
+
+    Attributes
+    ----------
+    intervals : mesh intervals over the half cycle.
+    scheme : ``trapezoidal`` or ``hermite_simpson``.
+    speed_mode : ``imposed`` (speed is a parameter) or ``free`` (a variable).
+    metabolic_model : key of :data:`solver.metabolics.METABOLIC_MODELS` for ``cot``.
+    model_path : model file, ``None`` for the built-in one.
+    tolerance : IPOPT ``tol``.
+    max_iterations : IPOPT ``max_iter``.
+    """
+
+    intervals: int = 50
+    scheme: str = "trapezoidal"
+    speed_mode: str = "imposed"
+    metabolic_model: str = "bhargava2004"
+    model_path: str | None = None
+    tolerance: float = 1e-4
+    max_iterations: int = 2000
+
+    def __post_init__(self) -> None:
+        Transcription(self.scheme, self.intervals)
+        if self.speed_mode not in SPEED_MODES:
+            raise ValueError(f"speed mode must be one of {SPEED_MODES}, got {self.speed_mode!r}")
+        if not (self.tolerance > 0 and self.max_iterations > 0):
+            raise ValueError("tolerance and max_iterations must be positive")
+
+
+@dataclass(frozen=True)
+class Block:
+    """A named block of constraints: ``rows`` labels × ``points`` (its columns)."""
+
+    name: str
+    rows: tuple[str, ...]
+    points: int
+    start: int
+
+    @property
+    def size(self) -> int:
+        return len(self.rows) * self.points
+
+
+@dataclass(frozen=True)
+class Guess:
+    """Initial values of the NLP variables in SI units.
+
+    ``states`` [n_x × n_points] = (q, q̇, a); ``controls`` [n_u × n_points] = (e, τ_act,
+    q̈); ``duration_s`` T; ``speed_m_s``. ``lam_x``/``lam_g`` are IPOPT multipliers of a
+    previous solve (warm start), in the scaled NLP's units.
+    """
+
+    states: np.ndarray
+    controls: np.ndarray
+    duration_s: float
+    speed_m_s: float
+    lam_x: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
+
+
+@dataclass
+class BuiltProblem:
+    """A built NLP with its solvers and the layout needed to read its solutions."""
+
+    config: ProblemConfig
+    model: Model
+    transcription: Transcription
+    n_x: int
+    n_u: int
+    n_track: int
+    state_names: tuple[str, ...]
+    control_names: tuple[str, ...]
+    x_scale: np.ndarray
+    u_scale: np.ndarray
+    x_bounds: tuple[np.ndarray, np.ndarray]
+    u_bounds: tuple[np.ndarray, np.ndarray]
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    blocks: tuple[Block, ...]
+    node: ca.Function
+    terms: ca.Function
+    nlp: dict[str, Any]
+    build_time_s: float
+    _solvers: dict[bool, ca.Function] = field(default_factory=dict)
+
+    @property
+    def n_points(self) -> int:
+        return self.transcription.n_points
+
+    def solver(self, warm: bool) -> ca.Function:
+        """IPOPT on this NLP; the warm-start variant keeps the initial point and multipliers."""
+        if warm not in self._solvers:
+            opts: dict[str, Any] = {
+                "ipopt.tol": self.config.tolerance,
+                "ipopt.constr_viol_tol": 1e-6,
+                "ipopt.max_iter": self.config.max_iterations,
+                "ipopt.mu_strategy": "adaptive",
+                "ipopt.linear_solver": "mumps",
+                "ipopt.print_level": 0,
+                "ipopt.sb": "yes",
+                "print_time": False,
+            }
+            if warm:
+                opts.update(
+                    {
+                        "ipopt.warm_start_init_point": "yes",
+                        "ipopt.warm_start_bound_push": 1e-6,
+                        "ipopt.warm_start_mult_bound_push": 1e-6,
+                        "ipopt.mu_init": 1e-4,
+                    }
+                )
+            self._solvers[warm] = ca.nlpsol("gait", "ipopt", self.nlp, opts)
+        return self._solvers[warm]
+
+    # --- packing -------------------------------------------------------------------
+    def pack(self, guess: Guess) -> np.ndarray:
+        """Scaled decision vector from SI values."""
+        x = np.asarray(guess.states, float) / self.x_scale[:, None]
+        u = np.asarray(guess.controls, float) / self.u_scale[:, None]
+        head = [guess.duration_s]
+        if self.config.speed_mode == "free":
+            head.append(guess.speed_m_s)
+        return np.concatenate([head, x.ravel(order="F"), u.ravel(order="F")])
+
+    def unpack(self, w: np.ndarray, speed_m_s: float) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """(T, speed, states, controls) in SI from a scaled decision vector."""
+        w = np.asarray(w, float).ravel()
+        duration = float(w[0])
+        k = 1
+        if self.config.speed_mode == "free":
+            speed_m_s = float(w[1])
+            k = 2
+        n = self.n_points
+        x = w[k : k + self.n_x * n].reshape((self.n_x, n), order="F") * self.x_scale[:, None]
+        k += self.n_x * n
+        u = w[k : k + self.n_u * n].reshape((self.n_u, n), order="F") * self.u_scale[:, None]
+        return duration, speed_m_s, x, u
+
+    def variable_names(self) -> list[str]:
+        names = ["duration"]
+        if self.config.speed_mode == "free":
+            names.append("speed")
+        for j in range(self.n_points):
+            names += [f"{s}@{j}" for s in self.state_names]
+        for j in range(self.n_points):
+            names += [f"{c}@{j}" for c in self.control_names]
+        return names
+
+    def parameters(
+        self,
+        weights: dict[str, float],
+        speed_m_s: float,
+        target_mean: np.ndarray | None = None,
+        target_weight: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The NLP parameter vector: weights, speed, tracking targets."""
+        shape = (self.n_track, self.n_points)
+        mean = np.zeros(shape) if target_mean is None else np.asarray(target_mean, float)
+        tw = np.zeros(shape) if target_weight is None else np.asarray(target_weight, float)
+        if mean.shape != shape or tw.shape != shape:
+            raise ValueError(f"tracking targets must have shape {shape}, got {mean.shape} and {tw.shape}")
+        if weights.get("tracking", 0.0) > 0 and not np.any(tw):
+            raise ValueError("the tracking criterion has a weight but no tracking targets were given")
+        w = [weights[k] for k in criteria.CRITERIA]
+        return np.concatenate([w, [speed_m_s], mean.ravel(order="F"), tw.ravel(order="F")])
+
+
+def tracked_names(model: Model) -> tuple[str, ...]:
+    """The quantities a tracking target can address, in the order of the tracked vector.
+
+    GRF of each foot in body weights (``grf_x_r`` …), every coordinate [rad | m] and every
+    excitation, in the model's units and OpenSim's signs.
+    """
+    grf = ("grf_x_r", "grf_y_r", "grf_x_l", "grf_y_l")
+    return grf + tuple(f"q:{n}" for n in model.coordinate_names) + tuple(f"e:{n}" for n in model.muscle_names)
+
+
+def _bounds(model: Model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Lower/upper bounds of states and controls (SI)."""
+    q_lo, q_hi, v_lo, v_hi, acc = [], [], [], [], []
+    for c in model.coordinates:
+        lo, hi = c.working_range
+        if c.name == "pelvis_tx":
+            lo, hi = 0.0, SPEED_BOUNDS_M_S[1] * DURATION_BOUNDS_S[1]
+        q_lo.append(lo)
+        q_hi.append(hi)
+        if c.kind == "rotational":
+            v_lo.append(-ROT_SPEED_MAX)
+            v_hi.append(ROT_SPEED_MAX)
+            acc.append(ROT_ACC_MAX)
+        else:
+            lo_v, hi_v = TRANS_SPEED_BOUNDS.get(c.name, (-2.0, 2.0))
+            v_lo.append(lo_v)
+            v_hi.append(hi_v)
+            acc.append(TRANS_ACC_MAX)
+    a_lo = [m.min_control for m in model.muscles]
+    a_hi = [m.max_control for m in model.muscles]
+    t_lo = [a.min_control * a.optimal_force for a in model.actuators]
+    t_hi = [a.max_control * a.optimal_force for a in model.actuators]
+    x_lo = np.array(q_lo + v_lo + a_lo)
+    x_hi = np.array(q_hi + v_hi + a_hi)
+    u_lo = np.array(a_lo + t_lo + [-a for a in acc])
+    u_hi = np.array(a_hi + t_hi + acc)
+    return x_lo, x_hi, u_lo, u_hi
+
+
+def _scales(model: Model) -> tuple[np.ndarray, np.ndarray]:
+    """Typical magnitudes of states and controls: the NLP sees each variable divided by its
+    scale, so that all are O(1) in walking (bounds are far wider than typical values)."""
+    rot = np.array([c.kind == "rotational" for c in model.coordinates])
+    q = np.ones(len(rot))
+    qdot = np.where(rot, 5.0, 1.0)
+    qddot = np.where(rot, 50.0, 10.0)
+    act = np.ones(len(model.muscles))
+    tau = np.full(len(model.actuators), 50.0)
+    return np.concatenate([q, qdot, act]), np.concatenate([act, tau, qddot])
+
+
+def mirror_matrices(model: Model) -> tuple[np.ndarray, np.ndarray]:
+    """Permutations swapping legs: of the states (q, q̇, a) and of the controls (e, τ, q̈)."""
+    pq = np.eye(len(model.coordinates))[mirror_indices(model.coordinate_names)]
+    pm = np.eye(len(model.muscles))[mirror_indices(model.muscle_names)]
+    pa = np.eye(len(model.actuators))[mirror_indices(tuple(a.name for a in model.actuators))]
+    px = ca.diagcat(pq, pq, pm).full()
+    pu = ca.diagcat(pm, pa, pq).full() if len(model.actuators) else ca.diagcat(pm, pq).full()
+    return px, pu
+
+
+def build_problem(config: ProblemConfig) -> BuiltProblem:
+    """Build the NLP of ``config`` (use :func:`get_problem` for the cached one)."""
+    t0 = time.perf_counter()
+    model = load_model(config.model_path)
+    tr = Transcription(config.scheme, config.intervals)
+    lay = layout(model)
+    nq, nm, na = lay.n_q, lay.n_m, lay.n_act
+    n_x, n_u, n = 2 * nq + nm, nm + na + nq, tr.n_points
+    tracked = tracked_names(model)
+    n_track = len(tracked)
+    state_names = (
+        tuple(f"q:{c}" for c in model.coordinate_names)
+        + tuple(f"qdot:{c}" for c in model.coordinate_names)
+        + tuple(f"a:{m}" for m in model.muscle_names)
+    )
+    control_names = (
+        tuple(f"e:{m}" for m in model.muscle_names)
+        + tuple(f"tau:{a.name}" for a in model.actuators)
+        + tuple(f"qddot:{c}" for c in model.coordinate_names)
+    )
+    x_lo, x_hi, u_lo, u_hi = _bounds(model)
+    xs, us = _scales(model)
+    tx = model.coordinate_index("pelvis_tx")
+
+    duration = ca.MX.sym("T")
+    head = [duration]
+    p_w = ca.MX.sym("weights", len(criteria.CRITERIA))
+    p_speed = ca.MX.sym("speed")
+    p_mean = ca.MX.sym("target_mean", n_track, n)
+    p_tw = ca.MX.sym("target_weight", n_track, n)
+    if config.speed_mode == "free":
+        speed = ca.MX.sym("v")
+        head.append(speed)
+    else:
+        speed = p_speed
+    xt = ca.MX.sym("X", n_x, n)
+    ut = ca.MX.sym("U", n_u, n)
+    x = xt * ca.repmat(ca.DM(xs), 1, n)
+    u = ut * ca.repmat(ca.DM(us), 1, n)
+    q, qdot, a = x[:nq, :], x[nq : 2 * nq, :], x[2 * nq :, :]
+    e, tau, qddot = u[:nm, :], u[nm : nm + na, :], u[nm + na :, :]
+
+    node = node_function(model, config.metabolic_model)
+    out = node.map(n)(q=q, qdot=qdot, qddot=qddot, a=a, e=e, tau_act=tau)
+
+    blocks: list[Block] = []
+    g: list[ca.MX] = []
+    lbg: list[np.ndarray] = []
+    ubg: list[np.ndarray] = []
+    offset = 0
+
+    def add(name: str, rows: tuple[str, ...], expr: ca.MX, lo: float | np.ndarray, hi: float | np.ndarray) -> None:
+        nonlocal offset
+        cols = expr.size2()
+        blocks.append(Block(name, rows, cols, offset))
+        offset += len(rows) * cols
+        g.append(ca.vec(expr))
+        size = len(rows) * cols
+        lbg.append(np.broadcast_to(np.asarray(lo, float).reshape(-1, 1) if np.ndim(lo) else lo, (len(rows), cols)).ravel(order="F"))
+        ubg.append(np.broadcast_to(np.asarray(hi, float).reshape(-1, 1) if np.ndim(hi) else hi, (len(rows), cols)).ravel(order="F"))
+        assert lbg[-1].size == size
+
+    # Collocation defects, scaled by the states' scales.
+    xdot = ca.vertcat(qdot, qddot, out["adot"])
+    defects = tr.defects(x, xdot, duration)
+    add("defect", state_names, defects / ca.repmat(ca.DM(xs), 1, defects.size2()), 0.0, 0.0)
+
+    # Implicit skeleton dynamics: translational rows in body weights, rotational in 100 N·m.
+    weight = model.mass * abs(model.gravity[1])
+    res_scale = np.array([weight if c.kind == "translational" else 100.0 for c in model.coordinates])
+    add("dynamics", tuple(f"residual:{c}" for c in model.coordinate_names), out["residual"] / ca.repmat(ca.DM(res_scale), 1, n), 0.0, 0.0)
+
+    # Half-cycle symmetry with forward translation.
+    px, pu = mirror_matrices(model)
+    shift = ca.MX.zeros(n_x)
+    shift[tx] = speed * duration
+    add("periodic_states", state_names, (x[:, -1] - ca.mtimes(ca.DM(px), x[:, 0]) - shift) / ca.DM(xs), 0.0, 0.0)
+    # Excitations and actuator torques are periodic; q̈ is not constrained: with the
+    # states periodic, the dynamics at the last point would then repeat those at the
+    # first, and the duplicate constraints make the Jacobian rank-deficient.
+    nc = nm + na
+    add("periodic_controls", control_names[:nc], (u[:nc, -1] - ca.mtimes(ca.DM(pu[:nc, :nc]), u[:nc, 0])) / ca.DM(us[:nc]), 0.0, 0.0)
+
+    # Spheres may not sink beyond the contact model's reach.
+    add("penetration", tuple(f"gap:{c.name}" for c in model.contacts), out["sphere_gap"], -MAX_PENETRATION_M, np.inf)
+
+    # Criteria.
+    grf_bw = out["grf"] / weight
+    tracked_vec = ca.vertcat(grf_bw, q, e)
+    effort = tau / ca.repmat(ca.DM(u_hi[nm : nm + na]), 1, n) if na else ca.MX.zeros(1, n)
+    rows = criteria.integrands(out, a, effort, tracked_vec, p_mean, p_tw, model.mass)
+    distance = speed * duration
+    values = criteria.criterion_values(rows, tr.quadrature, duration, distance)
+    reg_row = ca.sum1(e**2) + ca.sum1((qddot / 100.0) ** 2) + ca.sum1(effort**2)
+    reg = criteria.REGULARISATION_WEIGHT * criteria.integral(reg_row, tr.quadrature, duration) / duration
+    objective = sum(p_w[i] * values[k] for i, k in enumerate(criteria.CRITERIA)) + reg
+
+    wvec = ca.vertcat(*head, ca.vec(xt), ca.vec(ut))
+    pvec = ca.vertcat(p_w, p_speed, ca.vec(p_mean), ca.vec(p_tw))
+    gvec = ca.vertcat(*g)
+    # Expand the whole NLP to SX once: every solver built from it shares the expansion.
+    nlp_fn = ca.Function("nlp", [wvec, pvec], [objective, gvec]).expand()
+    terms = ca.Function(
+        "terms",
+        [wvec, pvec],
+        [ca.vertcat(*(values[k] for k in criteria.CRITERIA), reg)],
+        ["w", "p"],
+        ["terms"],
+    ).expand()
+    w_sx = ca.SX.sym("w", wvec.size1())
+    p_sx = ca.SX.sym("p", pvec.size1())
+    f_sx, g_sx = nlp_fn(w_sx, p_sx)
+
+    lbx_head = [DURATION_BOUNDS_S[0]] + ([SPEED_BOUNDS_M_S[0]] if config.speed_mode == "free" else [])
+    ubx_head = [DURATION_BOUNDS_S[1]] + ([SPEED_BOUNDS_M_S[1]] if config.speed_mode == "free" else [])
+    x_lo_s = np.tile(x_lo / xs, (n, 1)).T.copy()
+    x_hi_s = np.tile(x_hi / xs, (n, 1)).T.copy()
+    # The half cycle starts at pelvis_tx = 0.
+    x_lo_s[tx, 0] = x_hi_s[tx, 0] = 0.0
+    u_lo_s = np.tile(u_lo / us, (n, 1)).T
+    u_hi_s = np.tile(u_hi / us, (n, 1)).T
+    lbx = np.concatenate([lbx_head, x_lo_s.ravel(order="F"), u_lo_s.ravel(order="F")])
+    ubx = np.concatenate([ubx_head, x_hi_s.ravel(order="F"), u_hi_s.ravel(order="F")])
+
+    return BuiltProblem(
+        config=config,
+        model=model,
+        transcription=tr,
+        n_x=n_x,
+        n_u=n_u,
+        n_track=n_track,
+        state_names=state_names,
+        control_names=control_names,
+        x_scale=xs,
+        u_scale=us,
+        x_bounds=(x_lo, x_hi),
+        u_bounds=(u_lo, u_hi),
+        lbx=lbx,
+        ubx=ubx,
+        lbg=np.concatenate(lbg),
+        ubg=np.concatenate(ubg),
+        blocks=tuple(blocks),
+        node=node,
+        terms=terms,
+        nlp={"x": w_sx, "p": p_sx, "f": f_sx, "g": g_sx},
+        build_time_s=time.perf_counter() - t0,
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def get_problem(config: ProblemConfig) -> BuiltProblem:
+    """The built problem of ``config``, built on first use and kept for the process."""
+    return build_problem(config)
+
+
+def check_speed(speed_m_s: float) -> float:
+    """Validate an imposed speed [m/s]."""
+    lo, hi = SPEED_BOUNDS_M_S
+    if not (isinstance(speed_m_s, (int, float)) and math.isfinite(speed_m_s) and lo <= speed_m_s <= hi):
+        raise ValueError(f"speed must be within {lo}–{hi} m/s, got {speed_m_s!r}")
+    return float(speed_m_s)
+
+
+def _violations(problem: BuiltProblem, g: np.ndarray, top: int = 8) -> tuple[Violation, ...]:
+    """The largest constraint violations, by block, row label and point."""
+    over = np.maximum(problem.lbg - g, g - problem.ubg)
+    order = np.argsort(over)[::-1][:top]
+    out = []
+    for i in order:
+        if over[i] <= VIOLATION_TOLERANCE:
+            break
+        block = next(b for b in problem.blocks if b.start <= i < b.start + b.size)
+        k = int(i - block.start)
+        row, point = k % len(block.rows), k // len(block.rows)
+        out.append(Violation(f"{block.name}:{block.rows[row]}", point, float(over[i])))
+    return tuple(out)
+
+
+def _at_bounds(problem: BuiltProblem, w: np.ndarray) -> tuple[str, ...]:
+    """Variables within 1e-6 (scaled) of a bound that is not an equality."""
+    free = problem.ubx - problem.lbx > 1e-9
+    names = problem.variable_names()
+    low = np.flatnonzero(free & (w - problem.lbx < 1e-6))
+    high = np.flatnonzero(free & (problem.ubx - w < 1e-6))
+    # Activations and excitations at their lower bound are the normal state of a muscle
+    # at rest, not a sign of trouble: they are not reported.
+    def interesting(name: str) -> bool:
+        return not name.startswith(("a:", "e:"))
+    return tuple(
+        [f"{names[i]} (lower bound)" for i in low if interesting(names[i])]
+        + [f"{names[i]} (upper bound)" for i in high if interesting(names[i])]
+    )
+
+
+def solve(
+    problem: BuiltProblem,
+    weights: dict[str, float],
+    guess: Guess,
+    speed_m_s: float = DEFAULT_SPEED_M_S,
+    target_mean: np.ndarray | None = None,
+    target_weight: np.ndarray | None = None,
+) -> GaitSolution:
+    """Solve the built problem for one set of weights.
+
+    A failed solve is a result: the returned solution says why (``success`` false, the
+    IPOPT status, the largest violations and the variables at their bounds); it never
+    raises for a non-converged NLP. Bad input raises ``ValueError``.
+
+    Parameters
+    ----------
+    problem : a built problem (:func:`get_problem`).
+    weights : criterion weights by key (missing keys weigh 0).
+    guess : initial point; with multipliers (``lam_x``/``lam_g``) the warm-start solver
+        is used.
+    speed_m_s : imposed speed [m/s] (the guess's speed seeds a free-speed problem).
+    target_mean, target_weight : tracking targets [n_track × n_points]
+        (see :func:`tracked_names`).
+    """
+    weights = criteria.validate_weights(weights)
+    speed_m_s = check_speed(speed_m_s)
+    p = problem.parameters(weights, speed_m_s, target_mean, target_weight)
+    w0 = np.clip(problem.pack(guess), problem.lbx, problem.ubx)
+    warm = guess.lam_x is not None and guess.lam_g is not None
+    args: dict[str, Any] = {"x0": w0, "p": p, "lbx": problem.lbx, "ubx": problem.ubx, "lbg": problem.lbg, "ubg": problem.ubg}
+    if warm:
+        args.update(lam_x0=guess.lam_x, lam_g0=guess.lam_g)
+    nlp_solver = problem.solver(warm)
+    t0 = time.perf_counter()
+    result = nlp_solver(**args)
+    wall = time.perf_counter() - t0
+    stats = nlp_solver.stats()
+    w = np.asarray(result["x"]).ravel()
+    g = np.asarray(result["g"]).ravel()
+    terms = np.asarray(problem.terms(w, p)).ravel()
+    values = {k: float(terms[i]) for i, k in enumerate(criteria.CRITERIA)}
+    cycle, activations, torques = _full_cycle(problem, w, speed_m_s)
+    success = bool(stats["success"])
+    return GaitSolution(
+        cycle=cycle,
+        activations=activations,
+        actuator_torques=torques,
+        actuator_names=tuple(a.name for a in problem.model.actuators),
+        success=success,
+        status=str(stats["return_status"]),
+        iterations=int(stats["iter_count"]),
+        wall_time_s=wall,
+        objective=float(result["f"]),
+        criteria=values,
+        weights=weights,
+        regularisation=float(terms[-1]),
+        stride_length_m=float(cycle.coordinates[-1, problem.model.coordinate_index("pelvis_tx")] - cycle.coordinates[0, problem.model.coordinate_index("pelvis_tx")]),
+        stride_duration_s=cycle.duration_s,
+        config=asdict(problem.config),
+        variables=w,
+        lam_x=np.asarray(result["lam_x"]).ravel(),
+        lam_g=np.asarray(result["lam_g"]).ravel(),
+        violations=() if success else _violations(problem, g),
+        at_bounds=() if success else _at_bounds(problem, w),
+    )
+
+
+def evaluate_points(problem: BuiltProblem, states: np.ndarray, controls: np.ndarray) -> dict[str, np.ndarray]:
+    """The node function's outputs at every point of a trajectory (SI arrays)."""
+    lay = layout(problem.model)
+    nq, nm, na = lay.n_q, lay.n_m, lay.n_act
+    out = problem.node.map(states.shape[1])(
+        q=states[:nq], qdot=states[nq : 2 * nq], a=states[2 * nq :],
+        e=controls[:nm], tau_act=controls[nm : nm + na], qddot=controls[nm + na :],
+    )
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def _full_cycle(problem: BuiltProblem, w: np.ndarray, speed_m_s: float) -> tuple[GaitCycle, np.ndarray, np.ndarray]:
+    """The full gait cycle of a solution (half cycle, then mirrored)."""
+    model = problem.model
+    duration, speed, x, u = problem.unpack(w, speed_m_s)
+    out = evaluate_points(problem, x, u)
+    lay = layout(model)
+    nq, nm, na = lay.n_q, lay.n_m, lay.n_act
+    half = GaitCycle(
+        time=problem.transcription.tau * duration,
+        coordinates=x[:nq].T,
+        coordinate_names=model.coordinate_names,
+        speeds=x[nq : 2 * nq].T,
+        grf_right=out["grf"][0:2].T,
+        grf_left=out["grf"][2:4].T,
+        joint_moments=out["moments"].T,
+        excitations=u[:nm].T,
+        muscle_names=model.muscle_names,
+        body_mass_kg=model.mass,
+        speed_m_s=speed,
+        half_cycle=True,
+    )
+    full = assemble_full_cycle(half)
+    pm = mirror_indices(model.muscle_names)
+    pa = mirror_indices(tuple(a.name for a in model.actuators))
+    act = x[2 * nq :].T
+    tau = u[nm : nm + na].T
+    activations = np.concatenate([act[:-1], act[:, pm]])
+    torques = np.concatenate([tau[:-1], tau[:, pa]])
+    return full, activations, torques

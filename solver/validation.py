@@ -1,0 +1,82 @@
+"""Validation of a collocation solution by forward integration (`000_*.txt`, Table 1).
+
+The solution's excitations and actuator torques drive the model from its initial state
+with a variable-step stiff integrator over the half cycle; the mean absolute difference
+between the integrated and the collocated end states measures the transcription error.
+Forward dynamics from the implicit form: the inverse-dynamics residual is linear in q̈,
+``r = M q̈ + b``, so ``q̈ = −M⁻¹ b`` with ``M = ∂r/∂q̈`` and ``b = r(q̈ = 0)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from solver.node import layout
+from solver.problem import BuiltProblem
+from solver.solution import GaitSolution
+
+
+@dataclass(frozen=True)
+class ValidationResult:
+    """End-state differences of a forward integration.
+
+    ``mean_abs_difference`` is over all states (q [rad | m], q̇ [rad/s | m/s], a [-]);
+    ``by_group`` splits it into ``q``, ``qdot`` and ``a``.
+    """
+
+    mean_abs_difference: float
+    by_group: dict[str, float]
+    integrator: str
+    steps: int
+
+
+def forward_dynamics_function(problem: BuiltProblem) -> ca.Function:
+    """Named Function ``forward(x, u) -> xdot`` with x = (q, q̇, a), u = (e, τ_act)."""
+    lay = layout(problem.model)
+    nq, nm, na = lay.n_q, lay.n_m, lay.n_act
+    x = ca.SX.sym("x", 2 * nq + nm)
+    u = ca.SX.sym("u", nm + na)
+    qddot = ca.SX.sym("qddot", nq)
+    out = problem.node(q=x[:nq], qdot=x[nq : 2 * nq], a=x[2 * nq :], e=u[:nm], tau_act=u[nm:], qddot=qddot)
+    residual = out["residual"]
+    mass = ca.jacobian(residual, qddot)
+    bias = ca.substitute(residual, qddot, ca.DM.zeros(nq))
+    acc = -ca.solve(ca.substitute(mass, qddot, ca.DM.zeros(nq)), bias)
+    adot = ca.substitute(out["adot"], qddot, ca.DM.zeros(nq))
+    return ca.Function("forward", [x, u], [ca.vertcat(x[nq : 2 * nq], acc, adot)], ["x", "u"], ["xdot"])
+
+
+def validate(problem: BuiltProblem, solution: GaitSolution, rtol: float = 1e-8, atol: float = 1e-8) -> ValidationResult:
+    """Integrate ``solution``'s controls from its initial state; compare end states.
+
+    Controls are interpolated linearly between the collocation points (the trapezoidal
+    scheme's assumption; for Hermite–Simpson the midpoints make it piecewise linear on
+    the finer grid). Integrator: SciPy's Radau (implicit, variable step) for the stiff
+    contact.
+    """
+    lay = layout(problem.model)
+    nm, na = lay.n_m, lay.n_act
+    duration, _, x, u = problem.unpack(solution.variables, solution.speed_m_s)
+    t = problem.transcription.tau * duration
+    controls = u[: nm + na]
+    fwd = forward_dynamics_function(problem)
+
+    def rhs(time: float, state: np.ndarray) -> np.ndarray:
+        uc = np.array([np.interp(time, t, row) for row in controls])
+        return np.asarray(fwd(state, uc)).ravel()
+
+    result = solve_ivp(rhs, (0.0, duration), x[:, 0], method="Radau", rtol=rtol, atol=atol)
+    if not result.success:
+        raise ValueError(f"forward integration failed: {result.message}")
+    diff = np.abs(result.y[:, -1] - x[:, -1])
+    nq = lay.n_q
+    return ValidationResult(
+        mean_abs_difference=float(diff.mean()),
+        by_group={"q": float(diff[:nq].mean()), "qdot": float(diff[nq : 2 * nq].mean()), "a": float(diff[2 * nq :].mean())},
+        integrator="scipy Radau",
+        steps=int(result.t.size),
+    )

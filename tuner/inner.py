@@ -1,0 +1,211 @@
+"""The inner loop as the tuner and the command line use it: one predictive solve.
+
+Joins the solver (which knows nothing of normative data) with a normative set: the
+default initial guess comes from the set's joint angles, the ``tracking`` criterion's
+targets from its means and SDs (:mod:`tuner.tracking`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from solver import guess as guesses
+from solver.criteria import CRITERIA, validate_weights
+from solver.problem import (
+    DEFAULT_SPEED_M_S,
+    BuiltProblem,
+    ProblemConfig,
+    check_speed,
+    get_problem,
+    solve,
+    tracked_names,
+)
+from solver.solution import GaitSolution, load_solution, save_solution
+from tuner.normative import NormativeSet, load_normative
+from tuner.tracking import kinematic_curves, tracking_targets
+
+GUESS_KINDS = ("normative", "tracking")
+
+
+@dataclass(frozen=True)
+class SolveRequest:
+    """What one inner solve needs besides the built problem."""
+
+    weights: dict[str, float]
+    speed_m_s: float
+    guess: str = "normative"
+
+
+def parse_weights(text: str) -> dict[str, float]:
+    """``cot=1,muscle_activity=0.5`` → a weight dictionary (validated).
+
+    Raises
+    ------
+    ValueError
+        Malformed pairs, unknown criteria, negative or non-finite weights.
+    """
+    weights: dict[str, float] = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        key, sep, value = part.partition("=")
+        if not sep:
+            raise ValueError(f"--weights: expected criterion=value, got {part!r}")
+        try:
+            weights[key.strip()] = float(value)
+        except ValueError:
+            raise ValueError(f"--weights: {key.strip()!r} has a non-numeric weight {value!r}") from None
+    return validate_weights(weights)
+
+
+def parse_speed(text: str) -> tuple[str, float]:
+    """``1.2`` → (imposed, 1.2); ``free`` → (free, default speed as the guess's)."""
+    if text.strip().lower() == "free":
+        return "free", DEFAULT_SPEED_M_S
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"--speed must be a number of m/s or 'free', got {text!r}") from None
+    return "imposed", check_speed(value)
+
+
+def targets(problem: BuiltProblem, normative: NormativeSet) -> tuple[np.ndarray, np.ndarray]:
+    """Tracking targets of ``normative`` at the problem's points."""
+    return tracking_targets(tracked_names(problem.model), problem.transcription.tau, normative)
+
+
+def initial_guess(
+    problem: BuiltProblem, normative: NormativeSet, kind: str, speed_m_s: float
+) -> guesses.Guess:
+    """The guess of ``kind``: ``normative`` (the set's kinematics) or ``tracking`` (a solve
+    of the tracking problem from that guess — Lin & Pandy 2017's practice)."""
+    base = guesses.from_kinematics(problem, kinematic_curves(normative), speed_m_s)
+    if kind == "normative":
+        return base
+    if kind != "tracking":
+        raise ValueError(f"--guess must be one of {', '.join(GUESS_KINDS)} or a solution file")
+    mean, weight = targets(problem, normative)
+    tracked = solve(problem, {"tracking": 1.0}, base, speed_m_s, mean, weight)
+    return guesses.from_solution(problem, tracked)
+
+
+def run(
+    config: ProblemConfig,
+    request: SolveRequest,
+    normative: NormativeSet,
+    guess: guesses.Guess | None = None,
+) -> GaitSolution:
+    """Build (or reuse) the problem and solve it once."""
+    problem = get_problem(config)
+    start = guess if guess is not None else initial_guess(problem, normative, request.guess, request.speed_m_s)
+    mean, weight = targets(problem, normative)
+    return solve(problem, request.weights, start, request.speed_m_s, mean, weight)
+
+
+def format_summary(solution: GaitSolution) -> str:
+    lines = [
+        f"status      {solution.status} ({'converged' if solution.success else 'NOT converged'})",
+        f"iterations  {solution.iterations}",
+        f"wall time   {solution.wall_time_s:.2f} s",
+        f"objective   {solution.objective:.6g}",
+        f"speed       {solution.speed_m_s:.3f} m/s",
+        f"stride      {solution.stride_length_m:.3f} m in {solution.stride_duration_s:.3f} s",
+        f"{'criterion':<16} {'weight':>10} {'value':>12} {'weighted':>12}",
+    ]
+    for key in CRITERIA:
+        lines.append(
+            f"{key:<16} {solution.weights[key]:10.4g} {solution.criteria[key]:12.5g} {solution.weighted[key]:12.5g}"
+        )
+    lines.append(f"{'regularisation':<16} {'':>10} {'':>12} {solution.regularisation:12.5g}")
+    diagnosis = solution.diagnosis()
+    if diagnosis:
+        lines += ["", diagnosis]
+    return "\n".join(lines)
+
+
+def plot_solution(solution: GaitSolution, path: Path) -> Path:
+    """Joint angles, moments and GRF over the gait cycle (right leg), one figure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cycle = solution.cycle
+    pct = 100.0 * (cycle.time - cycle.time[0]) / cycle.duration_s
+    joints = [("hip_flexion_r", 1.0, "hip flexion"), ("knee_angle_r", -1.0, "knee flexion"), ("ankle_angle_r", 1.0, "ankle dorsiflexion")]
+    fig, axes = plt.subplots(3, 3, figsize=(12, 8), constrained_layout=True)
+    mass = cycle.body_mass_kg
+    for col, (name, sign, label) in enumerate(joints):
+        j = cycle.coordinate_index(name)
+        axes[0, col].plot(pct, sign * np.degrees(cycle.coordinates[:, j]))
+        axes[0, col].set_title(f"{label} [deg]")
+        axes[1, col].plot(pct, cycle.joint_moments[:, j] / mass)
+        axes[1, col].set_title(f"{name} moment [N·m/kg]")
+    weight = mass * 9.80665
+    for col, (label, k) in enumerate((("GRF anterior", 0), ("GRF vertical", 1))):
+        axes[2, col].plot(pct, cycle.grf_right[:, k] / weight, label="right")
+        axes[2, col].plot(pct, cycle.grf_left[:, k] / weight, label="left")
+        axes[2, col].set_title(f"{label} [BW]")
+        axes[2, col].legend()
+    axes[2, 2].plot(pct, solution.activations)
+    axes[2, 2].set_title("activations [-]")
+    for ax in axes.ravel():
+        ax.set_xlabel("% gait cycle")
+    fig.suptitle(f"{solution.status}: " + ", ".join(f"{k}={w:g}" for k, w in solution.weights.items() if w))
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def cli_solve(args: argparse.Namespace) -> int:
+    weights = parse_weights(args.weights)
+    mode, speed = parse_speed(args.speed)
+    config = ProblemConfig(intervals=args.mesh, scheme=args.scheme, speed_mode=mode)
+    normative = load_normative(args.normative)
+    guess: guesses.Guess | None = None
+    guess_kind = args.guess
+    if args.guess not in GUESS_KINDS:
+        previous = load_solution(args.guess)
+        guess = guesses.from_solution(get_problem(config), previous)
+        guess_kind = "solution"
+    solution = run(config, SolveRequest(weights, speed, guess_kind), normative, guess)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    saved = save_solution(solution, out / "solution.npz")
+    figure = plot_solution(solution, out / "solution.png")
+    if args.json:
+        print(json.dumps({**solution.summary(), "files": [str(saved), str(figure)]}, indent=1))
+    else:
+        print(format_summary(solution))
+        print(f"\nwrote {saved} and {figure}")
+    return 0 if solution.success else 1
+
+
+def cli_validate(args: argparse.Namespace) -> int:
+    from solver.validation import validate
+
+    meshes = [int(m) for m in str(args.mesh).split(",") if m.strip()]
+    weights = parse_weights(args.weights)
+    normative = load_normative(args.normative)
+    rows: list[dict[str, Any]] = []
+    print(f"{'intervals':>9} {'status':<22} {'objective':>12} {'end-state diff':>15} {'q':>9} {'qdot':>9} {'a':>9} {'solve s':>8}")
+    guess: guesses.Guess | None = None
+    for mesh in meshes:
+        config = ProblemConfig(intervals=mesh, scheme=args.scheme)
+        problem = get_problem(config)
+        solution = run(config, SolveRequest(weights, args.speed), normative, guess)
+        result = validate(problem, solution)
+        guess = None
+        rows.append({"intervals": mesh, "status": solution.status, "objective": solution.objective, "end_state_difference": result.mean_abs_difference, **result.by_group})
+        print(
+            f"{mesh:9d} {solution.status:<22} {solution.objective:12.6g} {result.mean_abs_difference:15.4g} "
+            f"{result.by_group['q']:9.3g} {result.by_group['qdot']:9.3g} {result.by_group['a']:9.3g} {solution.wall_time_s:8.1f}"
+        )
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    return 0 if all(math.isfinite(r["end_state_difference"]) for r in rows) else 1

@@ -1,0 +1,97 @@
+"""From a normative set to what the inner solver takes: guess curves and tracking targets.
+
+The solver works in the model's units and OpenSim's signs; normative sets are clinical
+(flexion positive, BW, % of peak). The conventions are those of
+:mod:`tuner.evaluation` (``ANGLE_MAP``, ``GRF_MAP``, ``EXCITATION_MAP``), inverted here,
+so the solver, the tracking criterion and the score agree by construction.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from tuner.evaluation import ANGLE_MAP, EXCITATION_MAP, GRF_MAP, PELVIS_TILT, RIGHT
+from tuner.normative import NormativeSet
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Excitation targets are the EMG envelopes (peak 1) scaled to this peak [-]: walking
+#: excitations of the model's muscles peak at about half of maximum (Falisse et al. 2019's
+#: predicted and measured walking), and only the shape enters the score.
+EXCITATION_TARGET_PEAK = 0.5
+
+#: GRF column of each side's tracked names.
+_GRF_NAMES = {0: "grf_x", 1: "grf_y"}
+
+
+def kinematic_curves(normative: NormativeSet) -> dict[str, FloatArray]:
+    """Right-leg joint angles [rad] over the cycle in OpenSim's signs, for the guess.
+
+    Pelvis tilt is left out: its zero differs between the model and gait-lab data.
+    """
+    curves: dict[str, FloatArray] = {}
+    for variable, (coordinate, sign) in ANGLE_MAP.items():
+        if variable == PELVIS_TILT or variable not in normative.variables:
+            continue
+        curves[coordinate] = sign * np.radians(normative.mean[normative.index(variable)])
+    return curves
+
+
+def tracking_targets(
+    tracked: tuple[str, ...], tau: FloatArray, normative: NormativeSet
+) -> tuple[FloatArray, FloatArray]:
+    """Targets ȳ and weights W of the ``tracking`` criterion at the solver's points.
+
+    The half cycle runs from right heel strike (τ = 0, 0 %) to left heel strike (τ = 1,
+    50 %); the left leg's targets are the right leg's half a cycle later. GRF [BW], joint
+    angles [rad] and excitations (EMG shape scaled to :data:`EXCITATION_TARGET_PEAK`);
+    each variable weighs 1/(mean SD² · variables in its category · categories), as
+    ExpTrack does (Veerkamp et al. 2021, §2.3; `000_*.txt` eq. 4).
+
+    Parameters
+    ----------
+    tracked : the solver's tracked quantity names (``solver.problem.tracked_names``).
+    tau : normalised times of the solver's points (0 to 1 over the half cycle).
+    normative : the normative set.
+
+    Returns
+    -------
+    (mean, weight), each [len(tracked) × len(tau)].
+    """
+    index = {name: i for i, name in enumerate(tracked)}
+    grid = normative.grid / 100.0
+    entries: list[tuple[str, str, FloatArray, float]] = []  # (name, category, curve, sd)
+    for variable, column in GRF_MAP.items():
+        if variable in normative.variables:
+            k = normative.index(variable)
+            entries.append((_GRF_NAMES[column], "grf", normative.mean[k], float(normative.sd[k].mean())))
+    for variable, (coordinate, sign) in ANGLE_MAP.items():
+        if variable == PELVIS_TILT or variable not in normative.variables:
+            continue
+        k = normative.index(variable)
+        curve = sign * np.radians(normative.mean[k])
+        entries.append((f"q:{coordinate[: -len(RIGHT)]}", "angles", curve, float(np.radians(normative.sd[k].mean()))))
+    by_muscle: dict[str, list[int]] = {}
+    for variable, muscle in EXCITATION_MAP.items():
+        if variable in normative.variables:
+            by_muscle.setdefault(muscle, []).append(normative.index(variable))
+    for muscle, rows in by_muscle.items():
+        curve = EXCITATION_TARGET_PEAK * normative.mean[rows].mean(axis=0)
+        sd = EXCITATION_TARGET_PEAK * float(normative.sd[rows].mean())
+        entries.append((f"e:{muscle}", "excitations", curve, sd))
+
+    per_category: dict[str, int] = {}
+    for _, category, _, _ in entries:
+        per_category[category] = per_category.get(category, 0) + 1
+    mean = np.zeros((len(tracked), len(tau)))
+    weight = np.zeros_like(mean)
+    for base, category, curve, sd in entries:
+        w = 1.0 / (sd**2 * per_category[category] * len(per_category))
+        for side, shift in (("_r", 0.0), ("_l", 0.5)):
+            name = base + side
+            if name not in index:
+                raise ValueError(f"the solver does not track {name!r}")
+            mean[index[name]] = np.interp((0.5 * tau + shift) % 1.0, grid, curve)
+            weight[index[name]] = w
+    return mean, weight

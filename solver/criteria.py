@@ -104,7 +104,8 @@ def integrands(
     return {
         "cot": (
             _colsum(out["metabolic"])
-            + _colsum(_sabs(out["actuator_power"], SMOOTH_ABS["actuator_power"])) / ACTUATOR_EFFICIENCY
+            + _colsum(_sabs(out["actuator_power"], SMOOTH_ABS["actuator_power"]))
+            / ACTUATOR_EFFICIENCY
         )
         / body_mass,
         "muscle_activity": _colsum(a**2) + _colsum(actuator_effort**2),

@@ -83,7 +83,10 @@ def from_kinematics(
     q_full[ty] = 0.5 * (lo + hi)
     kin = skeleton.segment_kinematics(model, q_full, np.zeros_like(q_full))
     lowest = np.min(
-        [skeleton.point_kinematics(kin, c.segment, c.location).pos[1] - c.radius for c in model.contacts],
+        [
+            skeleton.point_kinematics(kin, c.segment, c.location).pos[1] - c.radius
+            for c in model.contacts
+        ],
         axis=0,
     )
     # Lift or lower the whole body so the lowest sphere just touches, then smooth the
@@ -94,7 +97,9 @@ def from_kinematics(
     ty_smooth = np.convolve(np.concatenate([core[-2:], core, core[:2]]), kernel, mode="valid")
     q_full[ty] = np.append(ty_smooth, ty_smooth[0])
     dt = 2 * T / (n_full - 1)
-    qdot_full = _periodic_derivative(q_full - np.outer(q_full[:, -1] - q_full[:, 0], phase_full), dt)
+    qdot_full = _periodic_derivative(
+        q_full - np.outer(q_full[:, -1] - q_full[:, 0], phase_full), dt
+    )
     qdot_full[tx] = speed_m_s
     qddot_full = _periodic_derivative(qdot_full, dt)
     n = len(tau)
@@ -115,7 +120,8 @@ def _clip_rows(problem: BuiltProblem, values: np.ndarray, prefix: str) -> np.nda
     names = problem.state_names if in_states else problem.control_names
     lo, hi = problem.x_bounds if in_states else problem.u_bounds
     rows = [i for i, s in enumerate(names) if s.startswith(prefix)]
-    return np.clip(values, lo[rows][:, None], hi[rows][:, None])
+    clipped: np.ndarray = np.clip(values, lo[rows][:, None], hi[rows][:, None])
+    return clipped
 
 
 def from_solution(problem: BuiltProblem, solution: GaitSolution) -> Guess:
@@ -135,7 +141,9 @@ def _same_problem(problem: BuiltProblem, solution: GaitSolution) -> bool:
     return solution.config == asdict(problem.config) and solution.variables.size == problem.lbx.size
 
 
-def resample_solution(problem: BuiltProblem, solution: GaitSolution) -> tuple[float, float, np.ndarray, np.ndarray]:
+def resample_solution(
+    problem: BuiltProblem, solution: GaitSolution
+) -> tuple[float, float, np.ndarray, np.ndarray]:
     """(T, speed, states, controls) of ``solution`` at ``problem``'s points (SI)."""
     if _same_problem(problem, solution):
         return problem.unpack(solution.variables, solution.speed_m_s)

@@ -92,7 +92,9 @@ def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Fun
     external, grf_parts, gaps = [], [[0, 0], [0, 0]], []
     for sphere in model.contacts:
         pk = skeleton.point_kinematics(kin, sphere.segment, sphere.location)
-        f = contact.contact_force(sphere, pk.pos[0], pk.pos[1], pk.vel[0], pk.vel[1], kin[sphere.segment].omega)
+        f = contact.contact_force(
+            sphere, pk.pos[0], pk.pos[1], pk.vel[0], pk.vel[1], kin[sphere.segment].omega
+        )
         external.append(skeleton.ExternalForce(sphere.segment, (f.px, f.py), (f.fx, f.fy)))
         side = foot_of(sphere.segment)
         grf_parts[side][0] += f.fx
@@ -114,7 +116,9 @@ def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Fun
             moments[j] = moments[j] + r * st.tendon_force
         forces.append(st.tendon_force)
         rates.append(
-            rate_fn(m, e[i], a[i], st.fiber_length, st.fiber_velocity, st.fiber.active, st.fiber.total)
+            rate_fn(
+                m, e[i], a[i], st.fiber_length, st.fiber_velocity, st.fiber.active, st.fiber.total
+            )
         )
     act_power = []
     for k, act in enumerate(model.actuators):
@@ -128,7 +132,9 @@ def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Fun
         moments[j] = moments[j] + t
         limits.append(t)
     moments_v = ca.vertcat(*moments)
-    adot = ca.vertcat(*(muscles.muscle_activation_rate(m, e[i], a[i]) for i, m in enumerate(model.muscles)))
+    adot = ca.vertcat(
+        *(muscles.muscle_activation_rate(m, e[i], a[i]) for i, m in enumerate(model.muscles))
+    )
     head = skeleton.point_kinematics(kin, model.head.segment, model.head.location)
 
     return ca.Function(

@@ -178,7 +178,9 @@ class BuiltProblem:
             head.append(guess.speed_m_s)
         return np.concatenate([head, x.ravel(order="F"), u.ravel(order="F")])
 
-    def unpack(self, w: np.ndarray, speed_m_s: float) -> tuple[float, float, np.ndarray, np.ndarray]:
+    def unpack(
+        self, w: np.ndarray, speed_m_s: float
+    ) -> tuple[float, float, np.ndarray, np.ndarray]:
         """(T, speed, states, controls) in SI from a scaled decision vector."""
         w = np.asarray(w, float).ravel()
         duration = float(w[0])
@@ -214,9 +216,13 @@ class BuiltProblem:
         mean = np.zeros(shape) if target_mean is None else np.asarray(target_mean, float)
         tw = np.zeros(shape) if target_weight is None else np.asarray(target_weight, float)
         if mean.shape != shape or tw.shape != shape:
-            raise ValueError(f"tracking targets must have shape {shape}, got {mean.shape} and {tw.shape}")
+            raise ValueError(
+                f"tracking targets must have shape {shape}, got {mean.shape} and {tw.shape}"
+            )
         if weights.get("tracking", 0.0) > 0 and not np.any(tw):
-            raise ValueError("the tracking criterion has a weight but no tracking targets were given")
+            raise ValueError(
+                "the tracking criterion has a weight but no tracking targets were given"
+            )
         w = [weights[k] for k in criteria.CRITERIA]
         return np.concatenate([w, [speed_m_s], mean.ravel(order="F"), tw.ravel(order="F")])
 
@@ -228,7 +234,11 @@ def tracked_names(model: Model) -> tuple[str, ...]:
     excitation, in the model's units and OpenSim's signs.
     """
     grf = ("grf_x_r", "grf_y_r", "grf_x_l", "grf_y_l")
-    return grf + tuple(f"q:{n}" for n in model.coordinate_names) + tuple(f"e:{n}" for n in model.muscle_names)
+    return (
+        grf
+        + tuple(f"q:{n}" for n in model.coordinate_names)
+        + tuple(f"e:{n}" for n in model.muscle_names)
+    )
 
 
 def _bounds(model: Model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -333,15 +343,29 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     ubg: list[np.ndarray] = []
     offset = 0
 
-    def add(name: str, rows: tuple[str, ...], expr: ca.MX, lo: float | np.ndarray, hi: float | np.ndarray) -> None:
+    def add(
+        name: str,
+        rows: tuple[str, ...],
+        expr: ca.MX,
+        lo: float | np.ndarray,
+        hi: float | np.ndarray,
+    ) -> None:
         nonlocal offset
         cols = expr.size2()
         blocks.append(Block(name, rows, cols, offset))
         offset += len(rows) * cols
         g.append(ca.vec(expr))
         size = len(rows) * cols
-        lbg.append(np.broadcast_to(np.asarray(lo, float).reshape(-1, 1) if np.ndim(lo) else lo, (len(rows), cols)).ravel(order="F"))
-        ubg.append(np.broadcast_to(np.asarray(hi, float).reshape(-1, 1) if np.ndim(hi) else hi, (len(rows), cols)).ravel(order="F"))
+        lbg.append(
+            np.broadcast_to(
+                np.asarray(lo, float).reshape(-1, 1) if np.ndim(lo) else lo, (len(rows), cols)
+            ).ravel(order="F")
+        )
+        ubg.append(
+            np.broadcast_to(
+                np.asarray(hi, float).reshape(-1, 1) if np.ndim(hi) else hi, (len(rows), cols)
+            ).ravel(order="F")
+        )
         assert lbg[-1].size == size
 
     # Collocation defects, scaled by the states' scales.
@@ -351,22 +375,48 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
 
     # Implicit skeleton dynamics: translational rows in body weights, rotational in 100 N·m.
     weight = model.mass * abs(model.gravity[1])
-    res_scale = np.array([weight if c.kind == "translational" else 100.0 for c in model.coordinates])
-    add("dynamics", tuple(f"residual:{c}" for c in model.coordinate_names), out["residual"] / ca.repmat(ca.DM(res_scale), 1, n), 0.0, 0.0)
+    res_scale = np.array(
+        [weight if c.kind == "translational" else 100.0 for c in model.coordinates]
+    )
+    add(
+        "dynamics",
+        tuple(f"residual:{c}" for c in model.coordinate_names),
+        out["residual"] / ca.repmat(ca.DM(res_scale), 1, n),
+        0.0,
+        0.0,
+    )
 
     # Half-cycle symmetry with forward translation.
     px, pu = mirror_matrices(model)
     shift = ca.MX.zeros(n_x)
     shift[tx] = speed * duration
-    add("periodic_states", state_names, (x[:, -1] - ca.mtimes(ca.DM(px), x[:, 0]) - shift) / ca.DM(xs), 0.0, 0.0)
+    add(
+        "periodic_states",
+        state_names,
+        (x[:, -1] - ca.mtimes(ca.DM(px), x[:, 0]) - shift) / ca.DM(xs),
+        0.0,
+        0.0,
+    )
     # Excitations and actuator torques are periodic; q̈ is not constrained: with the
     # states periodic, the dynamics at the last point would then repeat those at the
     # first, and the duplicate constraints make the Jacobian rank-deficient.
     nc = nm + na
-    add("periodic_controls", control_names[:nc], (u[:nc, -1] - ca.mtimes(ca.DM(pu[:nc, :nc]), u[:nc, 0])) / ca.DM(us[:nc]), 0.0, 0.0)
+    add(
+        "periodic_controls",
+        control_names[:nc],
+        (u[:nc, -1] - ca.mtimes(ca.DM(pu[:nc, :nc]), u[:nc, 0])) / ca.DM(us[:nc]),
+        0.0,
+        0.0,
+    )
 
     # Spheres may not sink beyond the contact model's reach.
-    add("penetration", tuple(f"gap:{c.name}" for c in model.contacts), out["sphere_gap"], -MAX_PENETRATION_M, np.inf)
+    add(
+        "penetration",
+        tuple(f"gap:{c.name}" for c in model.contacts),
+        out["sphere_gap"],
+        -MAX_PENETRATION_M,
+        np.inf,
+    )
 
     # Criteria.
     grf_bw = out["grf"] / weight
@@ -376,7 +426,11 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     distance = speed * duration
     values = criteria.criterion_values(rows, tr.quadrature, duration, distance)
     reg_row = ca.sum1(e**2) + ca.sum1((qddot / 100.0) ** 2) + ca.sum1(effort**2)
-    reg = criteria.REGULARISATION_WEIGHT * criteria.integral(reg_row, tr.quadrature, duration) / duration
+    reg = (
+        criteria.REGULARISATION_WEIGHT
+        * criteria.integral(reg_row, tr.quadrature, duration)
+        / duration
+    )
     objective = sum(p_w[i] * values[k] for i, k in enumerate(criteria.CRITERIA)) + reg
 
     wvec = ca.vertcat(*head, ca.vec(xt), ca.vec(ut))
@@ -395,8 +449,12 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     p_sx = ca.SX.sym("p", pvec.size1())
     f_sx, g_sx = nlp_fn(w_sx, p_sx)
 
-    lbx_head = [DURATION_BOUNDS_S[0]] + ([SPEED_BOUNDS_M_S[0]] if config.speed_mode == "free" else [])
-    ubx_head = [DURATION_BOUNDS_S[1]] + ([SPEED_BOUNDS_M_S[1]] if config.speed_mode == "free" else [])
+    lbx_head = [DURATION_BOUNDS_S[0]] + (
+        [SPEED_BOUNDS_M_S[0]] if config.speed_mode == "free" else []
+    )
+    ubx_head = [DURATION_BOUNDS_S[1]] + (
+        [SPEED_BOUNDS_M_S[1]] if config.speed_mode == "free" else []
+    )
     x_lo_s = np.tile(x_lo / xs, (n, 1)).T.copy()
     x_hi_s = np.tile(x_hi / xs, (n, 1)).T.copy()
     # The half cycle starts at pelvis_tx = 0.
@@ -440,7 +498,9 @@ def get_problem(config: ProblemConfig) -> BuiltProblem:
 def check_speed(speed_m_s: float) -> float:
     """Validate an imposed speed [m/s]."""
     lo, hi = SPEED_BOUNDS_M_S
-    if not (isinstance(speed_m_s, (int, float)) and math.isfinite(speed_m_s) and lo <= speed_m_s <= hi):
+    if not (
+        isinstance(speed_m_s, (int, float)) and math.isfinite(speed_m_s) and lo <= speed_m_s <= hi
+    ):
         raise ValueError(f"speed must be within {lo}–{hi} m/s, got {speed_m_s!r}")
     return float(speed_m_s)
 
@@ -466,10 +526,12 @@ def _at_bounds(problem: BuiltProblem, w: np.ndarray) -> tuple[str, ...]:
     names = problem.variable_names()
     low = np.flatnonzero(free & (w - problem.lbx < 1e-6))
     high = np.flatnonzero(free & (problem.ubx - w < 1e-6))
+
     # Activations and excitations at their lower bound are the normal state of a muscle
     # at rest, not a sign of trouble: they are not reported.
     def interesting(name: str) -> bool:
         return not name.startswith(("a:", "e:"))
+
     return tuple(
         [f"{names[i]} (lower bound)" for i in low if interesting(names[i])]
         + [f"{names[i]} (upper bound)" for i in high if interesting(names[i])]
@@ -505,7 +567,14 @@ def solve(
     p = problem.parameters(weights, speed_m_s, target_mean, target_weight)
     w0 = np.clip(problem.pack(guess), problem.lbx, problem.ubx)
     warm = guess.lam_x is not None and guess.lam_g is not None
-    args: dict[str, Any] = {"x0": w0, "p": p, "lbx": problem.lbx, "ubx": problem.ubx, "lbg": problem.lbg, "ubg": problem.ubg}
+    args: dict[str, Any] = {
+        "x0": w0,
+        "p": p,
+        "lbx": problem.lbx,
+        "ubx": problem.ubx,
+        "lbg": problem.lbg,
+        "ubg": problem.ubg,
+    }
     if warm:
         args.update(lam_x0=guess.lam_x, lam_g0=guess.lam_g)
     nlp_solver = problem.solver(warm)
@@ -532,7 +601,10 @@ def solve(
         criteria=values,
         weights=weights,
         regularisation=float(terms[-1]),
-        stride_length_m=float(cycle.coordinates[-1, problem.model.coordinate_index("pelvis_tx")] - cycle.coordinates[0, problem.model.coordinate_index("pelvis_tx")]),
+        stride_length_m=float(
+            cycle.coordinates[-1, problem.model.coordinate_index("pelvis_tx")]
+            - cycle.coordinates[0, problem.model.coordinate_index("pelvis_tx")]
+        ),
         stride_duration_s=cycle.duration_s,
         config=asdict(problem.config),
         variables=w,
@@ -543,18 +615,26 @@ def solve(
     )
 
 
-def evaluate_points(problem: BuiltProblem, states: np.ndarray, controls: np.ndarray) -> dict[str, np.ndarray]:
+def evaluate_points(
+    problem: BuiltProblem, states: np.ndarray, controls: np.ndarray
+) -> dict[str, np.ndarray]:
     """The node function's outputs at every point of a trajectory (SI arrays)."""
     lay = layout(problem.model)
     nq, nm, na = lay.n_q, lay.n_m, lay.n_act
     out = problem.node.map(states.shape[1])(
-        q=states[:nq], qdot=states[nq : 2 * nq], a=states[2 * nq :],
-        e=controls[:nm], tau_act=controls[nm : nm + na], qddot=controls[nm + na :],
+        q=states[:nq],
+        qdot=states[nq : 2 * nq],
+        a=states[2 * nq :],
+        e=controls[:nm],
+        tau_act=controls[nm : nm + na],
+        qddot=controls[nm + na :],
     )
     return {k: np.asarray(v) for k, v in out.items()}
 
 
-def _full_cycle(problem: BuiltProblem, w: np.ndarray, speed_m_s: float) -> tuple[GaitCycle, np.ndarray, np.ndarray]:
+def _full_cycle(
+    problem: BuiltProblem, w: np.ndarray, speed_m_s: float
+) -> tuple[GaitCycle, np.ndarray, np.ndarray]:
     """The full gait cycle of a solution (half cycle, then mirrored)."""
     model = problem.model
     duration, speed, x, u = problem.unpack(w, speed_m_s)

@@ -443,9 +443,14 @@ def load_solution(path: str | Path) -> GaitSolution:
             raise ValueError(f"{path} holds a gait cycle, not a solution")
         version = int(data["solution_format_version"])
         if version != SOLUTION_FORMAT_VERSION:
-            raise ValueError(f"{path}: solution format {version}, expected {SOLUTION_FORMAT_VERSION}")
+            raise ValueError(
+                f"{path}: solution format {version}, expected {SOLUTION_FORMAT_VERSION}"
+            )
         meta = json.loads(str(data["solution_json"]))
-        arrays = {k: np.array(data[k]) for k in ("activations", "actuator_torques", "variables", "lam_x", "lam_g")}
+        arrays = {
+            k: np.array(data[k])
+            for k in ("activations", "actuator_torques", "variables", "lam_x", "lam_g")
+        }
         names = tuple(str(s) for s in data["actuator_names"])
     return GaitSolution(
         cycle=cycle,

@@ -41,16 +41,22 @@ def forward_dynamics_function(problem: BuiltProblem) -> ca.Function:
     x = ca.SX.sym("x", 2 * nq + nm)
     u = ca.SX.sym("u", nm + na)
     qddot = ca.SX.sym("qddot", nq)
-    out = problem.node(q=x[:nq], qdot=x[nq : 2 * nq], a=x[2 * nq :], e=u[:nm], tau_act=u[nm:], qddot=qddot)
+    out = problem.node(
+        q=x[:nq], qdot=x[nq : 2 * nq], a=x[2 * nq :], e=u[:nm], tau_act=u[nm:], qddot=qddot
+    )
     residual = out["residual"]
     mass = ca.jacobian(residual, qddot)
     bias = ca.substitute(residual, qddot, ca.DM.zeros(nq))
     acc = -ca.solve(ca.substitute(mass, qddot, ca.DM.zeros(nq)), bias)
     adot = ca.substitute(out["adot"], qddot, ca.DM.zeros(nq))
-    return ca.Function("forward", [x, u], [ca.vertcat(x[nq : 2 * nq], acc, adot)], ["x", "u"], ["xdot"])
+    return ca.Function(
+        "forward", [x, u], [ca.vertcat(x[nq : 2 * nq], acc, adot)], ["x", "u"], ["xdot"]
+    )
 
 
-def validate(problem: BuiltProblem, solution: GaitSolution, rtol: float = 1e-8, atol: float = 1e-8) -> ValidationResult:
+def validate(
+    problem: BuiltProblem, solution: GaitSolution, rtol: float = 1e-8, atol: float = 1e-8
+) -> ValidationResult:
     """Integrate ``solution``'s controls from its initial state; compare end states.
 
     Controls are interpolated linearly between the collocation points (the trapezoidal
@@ -76,7 +82,11 @@ def validate(problem: BuiltProblem, solution: GaitSolution, rtol: float = 1e-8, 
     nq = lay.n_q
     return ValidationResult(
         mean_abs_difference=float(diff.mean()),
-        by_group={"q": float(diff[:nq].mean()), "qdot": float(diff[nq : 2 * nq].mean()), "a": float(diff[2 * nq :].mean())},
+        by_group={
+            "q": float(diff[:nq].mean()),
+            "qdot": float(diff[nq : 2 * nq].mean()),
+            "a": float(diff[2 * nq :].mean()),
+        },
         integrator="scipy Radau",
         steps=int(result.t.size),
     )

@@ -18,9 +18,11 @@ import numpy as np
 
 from solver import guess as guesses
 from solver.criteria import CRITERIA, validate_weights
+from solver.export import export_grf, export_states
 from solver.problem import (
     DEFAULT_SPEED_M_S,
     BuiltProblem,
+    Guess,
     ProblemConfig,
     check_speed,
     get_problem,
@@ -59,7 +61,9 @@ def parse_weights(text: str) -> dict[str, float]:
         try:
             weights[key.strip()] = float(value)
         except ValueError:
-            raise ValueError(f"--weights: {key.strip()!r} has a non-numeric weight {value!r}") from None
+            raise ValueError(
+                f"--weights: {key.strip()!r} has a non-numeric weight {value!r}"
+            ) from None
     return validate_weights(weights)
 
 
@@ -81,7 +85,7 @@ def targets(problem: BuiltProblem, normative: NormativeSet) -> tuple[np.ndarray,
 
 def initial_guess(
     problem: BuiltProblem, normative: NormativeSet, kind: str, speed_m_s: float
-) -> guesses.Guess:
+) -> Guess:
     """The guess of ``kind``: ``normative`` (the set's kinematics) or ``tracking`` (a solve
     of the tracking problem from that guess — Lin & Pandy 2017's practice)."""
     base = guesses.from_kinematics(problem, kinematic_curves(normative), speed_m_s)
@@ -98,11 +102,15 @@ def run(
     config: ProblemConfig,
     request: SolveRequest,
     normative: NormativeSet,
-    guess: guesses.Guess | None = None,
+    guess: Guess | None = None,
 ) -> GaitSolution:
     """Build (or reuse) the problem and solve it once."""
     problem = get_problem(config)
-    start = guess if guess is not None else initial_guess(problem, normative, request.guess, request.speed_m_s)
+    start = (
+        guess
+        if guess is not None
+        else initial_guess(problem, normative, request.guess, request.speed_m_s)
+    )
     mean, weight = targets(problem, normative)
     return solve(problem, request.weights, start, request.speed_m_s, mean, weight)
 
@@ -118,9 +126,8 @@ def format_summary(solution: GaitSolution) -> str:
         f"{'criterion':<16} {'weight':>10} {'value':>12} {'weighted':>12}",
     ]
     for key in CRITERIA:
-        lines.append(
-            f"{key:<16} {solution.weights[key]:10.4g} {solution.criteria[key]:12.5g} {solution.weighted[key]:12.5g}"
-        )
+        w, value, weighted = solution.weights[key], solution.criteria[key], solution.weighted[key]
+        lines.append(f"{key:<16} {w:10.4g} {value:12.5g} {weighted:12.5g}")
     lines.append(f"{'regularisation':<16} {'':>10} {'':>12} {solution.regularisation:12.5g}")
     diagnosis = solution.diagnosis()
     if diagnosis:
@@ -137,7 +144,11 @@ def plot_solution(solution: GaitSolution, path: Path) -> Path:
 
     cycle = solution.cycle
     pct = 100.0 * (cycle.time - cycle.time[0]) / cycle.duration_s
-    joints = [("hip_flexion_r", 1.0, "hip flexion"), ("knee_angle_r", -1.0, "knee flexion"), ("ankle_angle_r", 1.0, "ankle dorsiflexion")]
+    joints = [
+        ("hip_flexion_r", 1.0, "hip flexion"),
+        ("knee_angle_r", -1.0, "knee flexion"),
+        ("ankle_angle_r", 1.0, "ankle dorsiflexion"),
+    ]
     fig, axes = plt.subplots(3, 3, figsize=(12, 8), constrained_layout=True)
     mass = cycle.body_mass_kg
     for col, (name, sign, label) in enumerate(joints):
@@ -156,7 +167,9 @@ def plot_solution(solution: GaitSolution, path: Path) -> Path:
     axes[2, 2].set_title("activations [-]")
     for ax in axes.ravel():
         ax.set_xlabel("% gait cycle")
-    fig.suptitle(f"{solution.status}: " + ", ".join(f"{k}={w:g}" for k, w in solution.weights.items() if w))
+    fig.suptitle(
+        f"{solution.status}: " + ", ".join(f"{k}={w:g}" for k, w in solution.weights.items() if w)
+    )
     fig.savefig(path)
     plt.close(fig)
     return path
@@ -167,7 +180,7 @@ def cli_solve(args: argparse.Namespace) -> int:
     mode, speed = parse_speed(args.speed)
     config = ProblemConfig(intervals=args.mesh, scheme=args.scheme, speed_mode=mode)
     normative = load_normative(args.normative)
-    guess: guesses.Guess | None = None
+    guess: Guess | None = None
     guess_kind = args.guess
     if args.guess not in GUESS_KINDS:
         previous = load_solution(args.guess)
@@ -178,11 +191,19 @@ def cli_solve(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     saved = save_solution(solution, out / "solution.npz")
     figure = plot_solution(solution, out / "solution.png")
+    model = get_problem(config).model
+    states = export_states(model, solution, out / "states.sto")
+    grf = export_grf(model, solution, out / "grf.mot")
     if args.json:
-        print(json.dumps({**solution.summary(), "files": [str(saved), str(figure)]}, indent=1))
+        print(
+            json.dumps(
+                {**solution.summary(), "files": [str(saved), str(figure), str(states), str(grf)]},
+                indent=1,
+            )
+        )
     else:
         print(format_summary(solution))
-        print(f"\nwrote {saved} and {figure}")
+        print(f"\nwrote {saved}, {figure}, {states}, {grf}")
     return 0 if solution.success else 1
 
 
@@ -193,18 +214,33 @@ def cli_validate(args: argparse.Namespace) -> int:
     weights = parse_weights(args.weights)
     normative = load_normative(args.normative)
     rows: list[dict[str, Any]] = []
-    print(f"{'intervals':>9} {'status':<22} {'objective':>12} {'end-state diff':>15} {'q':>9} {'qdot':>9} {'a':>9} {'solve s':>8}")
-    guess: guesses.Guess | None = None
+    print(
+        f"{'intervals':>9} {'status':<22} {'objective':>12} {'end-state diff':>15} "
+        f"{'q':>9} {'qdot':>9} {'a':>9} {'solve s':>8}"
+    )
+    previous: GaitSolution | None = None
     for mesh in meshes:
         config = ProblemConfig(intervals=mesh, scheme=args.scheme)
         problem = get_problem(config)
-        solution = run(config, SolveRequest(weights, args.speed), normative, guess)
+        # Each finer mesh starts from the coarser solution, resampled (mesh refinement).
+        start = guesses.from_solution(problem, previous) if previous is not None else None
+        solution = run(config, SolveRequest(weights, args.speed), normative, start)
+        previous = solution
         result = validate(problem, solution)
-        guess = None
-        rows.append({"intervals": mesh, "status": solution.status, "objective": solution.objective, "end_state_difference": result.mean_abs_difference, **result.by_group})
+        rows.append(
+            {
+                "intervals": mesh,
+                "status": solution.status,
+                "objective": solution.objective,
+                "end_state_difference": result.mean_abs_difference,
+                **result.by_group,
+            }
+        )
         print(
-            f"{mesh:9d} {solution.status:<22} {solution.objective:12.6g} {result.mean_abs_difference:15.4g} "
-            f"{result.by_group['q']:9.3g} {result.by_group['qdot']:9.3g} {result.by_group['a']:9.3g} {solution.wall_time_s:8.1f}"
+            f"{mesh:9d} {solution.status:<22} {solution.objective:12.6g} "
+            f"{result.mean_abs_difference:15.4g} {result.by_group['q']:9.3g} "
+            f"{result.by_group['qdot']:9.3g} {result.by_group['a']:9.3g} "
+            f"{solution.wall_time_s:8.1f}"
         )
     if args.json:
         print(json.dumps(rows, indent=1))

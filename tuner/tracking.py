@@ -65,13 +65,22 @@ def tracking_targets(
     for variable, column in GRF_MAP.items():
         if variable in normative.variables:
             k = normative.index(variable)
-            entries.append((_GRF_NAMES[column], "grf", normative.mean[k], float(normative.sd[k].mean())))
+            entries.append(
+                (_GRF_NAMES[column], "grf", normative.mean[k], float(normative.sd[k].mean()))
+            )
     for variable, (coordinate, sign) in ANGLE_MAP.items():
         if variable == PELVIS_TILT or variable not in normative.variables:
             continue
         k = normative.index(variable)
         curve = sign * np.radians(normative.mean[k])
-        entries.append((f"q:{coordinate[: -len(RIGHT)]}", "angles", curve, float(np.radians(normative.sd[k].mean()))))
+        entries.append(
+            (
+                f"q:{coordinate[: -len(RIGHT)]}",
+                "angles",
+                curve,
+                float(np.radians(normative.sd[k].mean())),
+            )
+        )
     by_muscle: dict[str, list[int]] = {}
     for variable, muscle in EXCITATION_MAP.items():
         if variable in normative.variables:

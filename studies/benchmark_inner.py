@@ -1,0 +1,145 @@
+"""Benchmark of the inner solver: convergence, wall time and iterations, memory.
+
+On one process: every single criterion alone (``knee_ligament`` excepted, as in the
+paper), then seeded random weight vectors, each weight log-uniform over 1e-2…1e2 times
+the inverse of its criterion's value when optimised alone (the tuner's search box),
+solved cold (default guess) and warm (from the previous vector's solution, with its IPOPT
+multipliers). Prints convergence rate, median and max wall time and iterations, cold and
+warm, and the peak resident memory.
+
+    python studies/benchmark_inner.py --mesh 50 --vectors 20 [--json FILE]
+
+A figure for a machine is a median over solves measured side by side in one run; compare
+peers (another commit, another machine) by running this script on each.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import statistics
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from solver import guess as guesses
+from solver.problem import ProblemConfig, get_problem, solve
+from solver.solution import GaitSolution
+from tuner.inner import targets
+from tuner.normative import load_normative
+from tuner.tracking import kinematic_curves
+
+SINGLE = ("cot", "muscle_activity", "head_stability", "impact", "tracking")
+RANDOM_CRITERIA = ("cot", "muscle_activity", "head_stability", "impact", "knee_ligament")
+SPEED = 1.2
+
+
+@dataclass(frozen=True)
+class Run:
+    label: str
+    start: str
+    success: bool
+    status: str
+    iterations: int
+    wall_time_s: float
+    objective: float
+
+
+def peak_rss_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def record(label: str, start: str, s: GaitSolution, runs: list[Run]) -> None:
+    runs.append(Run(label, start, s.success, s.status, s.iterations, s.wall_time_s, s.objective))
+    print(
+        f"{label:<34} {start:<5} {s.status:<28} it {s.iterations:5d}  {s.wall_time_s:7.1f} s  "
+        f"RSS {peak_rss_mib():6.0f} MiB",
+        flush=True,
+    )
+
+
+def summarise(runs: list[Run], start: str) -> dict[str, Any]:
+    sel = [r for r in runs if r.start == start]
+    if not sel:
+        return {}
+    ok = [r for r in sel if r.success]
+    times = [r.wall_time_s for r in sel]
+    its = [r.iterations for r in sel]
+    return {
+        "solves": len(sel),
+        "converged": len(ok),
+        "median_s": statistics.median(times),
+        "max_s": max(times),
+        "median_iterations": statistics.median(its),
+        "max_iterations": max(its),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--mesh", type=int, default=50)
+    parser.add_argument("--scheme", default="trapezoidal")
+    parser.add_argument("--vectors", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", default=None, help="write the runs and summary to this file")
+    args = parser.parse_args(argv)
+
+    normative = load_normative()
+    t0 = time.perf_counter()
+    problem = get_problem(ProblemConfig(intervals=args.mesh, scheme=args.scheme))
+    print(
+        f"built {args.mesh} intervals ({args.scheme}) in {time.perf_counter() - t0:.1f} s; "
+        f"{problem.lbx.size} variables, {problem.lbg.size} constraints",
+        flush=True,
+    )
+    mean, weight = targets(problem, normative)
+    default = guesses.from_kinematics(problem, kinematic_curves(normative), SPEED)
+    runs: list[Run] = []
+
+    alone: dict[str, GaitSolution] = {}
+    for key in SINGLE:
+        s = solve(problem, {key: 1.0}, default, SPEED, mean, weight)
+        alone[key] = s
+        record(f"alone {key}", "cold", s, runs)
+    scale = {k: alone[k].criteria[k] for k in RANDOM_CRITERIA if k in alone}
+    knee = alone["cot"].criteria["knee_ligament"]
+    scale["knee_ligament"] = knee if knee > 0 else 1.0
+
+    rng = np.random.default_rng(args.seed)
+    previous: GaitSolution | None = None
+    for i in range(args.vectors):
+        w = {k: float(10.0 ** rng.uniform(-2, 2) / scale[k]) for k in RANDOM_CRITERIA}
+        cold = solve(problem, w, default, SPEED, mean, weight)
+        record(f"random {i:2d}", "cold", cold, runs)
+        seed = previous if previous is not None and previous.success else alone["muscle_activity"]
+        warm = solve(problem, w, guesses.from_solution(problem, seed), SPEED, mean, weight)
+        record(f"random {i:2d}", "warm", warm, runs)
+        previous = warm if warm.success else cold
+
+    summary = {
+        "mesh": args.mesh,
+        "scheme": args.scheme,
+        "single_criteria": {
+            k: {"success": s.success, "iterations": s.iterations, "wall_time_s": s.wall_time_s}
+            for k, s in alone.items()
+        },
+        "random_cold": summarise([r for r in runs if r.label.startswith("random")], "cold"),
+        "random_warm": summarise([r for r in runs if r.label.startswith("random")], "warm"),
+        "all_cold": summarise(runs, "cold"),
+        "peak_rss_mib": peak_rss_mib(),
+    }
+    print(json.dumps(summary, indent=1))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"summary": summary, "runs": [r.__dict__ for r in runs]}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

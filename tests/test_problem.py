@@ -1,0 +1,172 @@
+"""The inner problem on a coarse mesh: a real solve, its invariants, warm starts, bad input."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from solver import guess as guesses
+from solver.criteria import CRITERIA
+from solver.export import export_grf, export_states
+from solver.problem import BuiltProblem, ProblemConfig, get_problem, mirror_matrices, solve
+from solver.solution import GaitSolution, load_solution, save_solution
+from tuner.inner import parse_speed, parse_weights
+from tuner.normative import load_normative
+from tuner.tracking import kinematic_curves
+
+MESH = 10
+SPEED = 1.2
+
+
+@pytest.fixture(scope="module")
+def problem() -> BuiltProblem:
+    return get_problem(ProblemConfig(intervals=MESH))
+
+
+@pytest.fixture(scope="module")
+def cold(problem: BuiltProblem) -> GaitSolution:
+    guess = guesses.from_kinematics(problem, kinematic_curves(load_normative()), SPEED)
+    return solve(problem, {"muscle_activity": 1.0}, guess, SPEED)
+
+
+def test_solve_converges_to_a_walk(cold: GaitSolution) -> None:
+    assert cold.success, cold.diagnosis()
+    assert cold.speed_m_s == SPEED
+    assert cold.stride_length_m == pytest.approx(SPEED * cold.stride_duration_s, rel=1e-6)
+    weight = cold.cycle.body_mass_kg * 9.80665
+    for grf in (cold.cycle.grf_right, cold.cycle.grf_left):
+        stance = grf[:, 1] > 0.05 * weight
+        # Both feet show stance and swing.
+        assert 0.3 < stance.mean() < 0.9
+    # Over a whole cycle the vertical impulse carries the body weight (no pelvis residual).
+    total = cold.cycle.grf_right[:, 1] + cold.cycle.grf_left[:, 1]
+    mean_vertical = np.trapezoid(total, cold.cycle.time) / cold.cycle.duration_s
+    assert mean_vertical == pytest.approx(weight, rel=0.03)
+
+
+def test_terms_sum_to_the_objective(cold: GaitSolution) -> None:
+    total = sum(cold.weighted.values()) + cold.regularisation
+    assert total == pytest.approx(cold.objective, rel=1e-8)
+    assert set(cold.criteria) == set(CRITERIA)
+
+
+def test_periodicity_and_symmetry(problem: BuiltProblem, cold: GaitSolution) -> None:
+    duration, speed, x, u = problem.unpack(cold.variables, SPEED)
+    px, pu = mirror_matrices(problem.model)
+    shift = np.zeros(problem.n_x)
+    shift[problem.model.coordinate_index("pelvis_tx")] = speed * duration
+    np.testing.assert_allclose(x[:, -1], px @ x[:, 0] + shift, atol=1e-6)
+    nc = len(problem.model.muscles) + len(problem.model.actuators)
+    np.testing.assert_allclose(u[:nc, -1], (pu @ u[:, 0])[:nc], atol=1e-6)
+    # The full cycle's second half is the first with the legs swapped.
+    half = (len(cold.cycle.time) - 1) // 2
+    q = cold.cycle.coordinates
+    right = problem.model.coordinate_index("hip_flexion_r")
+    left = problem.model.coordinate_index("hip_flexion_l")
+    np.testing.assert_allclose(q[half:, right], q[: half + 1, left], atol=1e-9)
+
+
+def test_warm_start_cuts_iterations(problem: BuiltProblem, cold: GaitSolution) -> None:
+    new = {"muscle_activity": 1.0, "head_stability": 0.02}
+    from_scratch = solve(
+        problem,
+        new,
+        guesses.from_kinematics(problem, kinematic_curves(load_normative()), SPEED),
+        SPEED,
+    )
+    warm = solve(problem, new, guesses.from_solution(problem, cold), SPEED)
+    assert warm.success and from_scratch.success
+    assert warm.iterations < from_scratch.iterations
+    print(f"iterations cold {from_scratch.iterations}, warm {warm.iterations}")
+
+
+def test_weights_are_parameters_not_rebuilds(problem: BuiltProblem) -> None:
+    assert get_problem(ProblemConfig(intervals=MESH)) is problem
+
+
+def test_save_load_lossless(tmp_path: Path, cold: GaitSolution) -> None:
+    path = save_solution(cold, tmp_path / "s.npz")
+    back = load_solution(path)
+    assert back.summary() == cold.summary()
+    np.testing.assert_array_equal(back.variables, cold.variables)
+    np.testing.assert_array_equal(back.cycle.coordinates, cold.cycle.coordinates)
+    np.testing.assert_array_equal(back.activations, cold.activations)
+
+
+@pytest.mark.opensim
+def test_exports_load_in_opensim(tmp_path: Path, problem: BuiltProblem, cold: GaitSolution) -> None:
+    states = export_states(problem.model, cold, tmp_path / "states.sto")
+    grf = export_grf(problem.model, cold, tmp_path / "grf.mot")
+    osim_model = Path(__file__).resolve().parents[1] / "solver" / "models" / "2D_gait.osim"
+    script = (
+        "import opensim as osim; osim.Logger.setLevelString('error');"
+        f"m = osim.Model(r'{osim_model}'); m.initSystem();"
+        f"t = osim.TimeSeriesTable(r'{states}');"
+        "traj = osim.StatesTrajectory.createFromStatesTable(m, t, True, False, False);"
+        f"g = osim.TimeSeriesTable(r'{grf}');"
+        "print(traj.getSize(), g.getNumRows(), g.getNumColumns())"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    size, rows, cols = (int(v) for v in out.stdout.split())
+    assert size == rows == len(cold.cycle.time) and cols == 18
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("speed=1", "unknown criteria"),
+        ("cot=-1", "must be finite and ≥ 0"),
+        ("cot=nan", "must be finite"),
+        ("cot", "expected criterion=value"),
+        ("cot=0", "at least one"),
+        ("cot=abc", "non-numeric"),
+    ],
+)
+def test_bad_weights_rejected(text: str, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        parse_weights(text)
+
+
+@pytest.mark.parametrize("text", ["0.1", "9", "fast", "-1"])
+def test_impossible_speeds_rejected(text: str) -> None:
+    with pytest.raises(ValueError, match="speed"):
+        parse_speed(text)
+
+
+def test_bad_configuration_rejected() -> None:
+    with pytest.raises(ValueError, match="scheme"):
+        ProblemConfig(scheme="rk4")
+    with pytest.raises(ValueError, match="speed mode"):
+        ProblemConfig(speed_mode="fast")
+    with pytest.raises(ValueError, match="intervals"):
+        ProblemConfig(intervals=0)
+
+
+def test_tracking_weight_needs_targets(problem: BuiltProblem) -> None:
+    guess = guesses.from_kinematics(problem, kinematic_curves(load_normative()), SPEED)
+    with pytest.raises(ValueError, match="tracking targets"):
+        solve(problem, {"tracking": 1.0}, guess, SPEED)
+
+
+@pytest.mark.parametrize(
+    "config",
+    [
+        ProblemConfig(intervals=8, scheme="hermite_simpson"),
+        ProblemConfig(intervals=MESH, speed_mode="free"),
+    ],
+    ids=["hermite_simpson", "free_speed"],
+)
+def test_other_configurations_converge(config: ProblemConfig) -> None:
+    problem = get_problem(config)
+    guess = guesses.from_kinematics(problem, kinematic_curves(load_normative()), SPEED)
+    sol = solve(problem, {"muscle_activity": 1.0}, guess, SPEED)
+    assert sol.success, sol.diagnosis()
+    assert sum(sol.weighted.values()) + sol.regularisation == pytest.approx(sol.objective, rel=1e-8)
+    if config.speed_mode == "free":
+        assert 0.4 <= sol.speed_m_s <= 2.5
+    else:
+        assert sol.speed_m_s == SPEED

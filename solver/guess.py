@@ -1,5 +1,9 @@
 """Initial guesses for the inner problem.
 
+- :func:`from_reference`: a reference walk of the model (for the built-in model, the
+  predictive solution shipped with Moco's example2DWalking); the default for the built-in
+  model: from it a cost-of-transport solve at 25 intervals took 340 IPOPT iterations,
+  against 579 from the normative kinematics and 1023 from them without the pelvis tilt.
 - :func:`from_kinematics`: joint angles of a normative set over the gait cycle (right leg
   from right heel strike; the left leg is the same curve half a cycle later), pelvis
   translation from the speed, the pelvis height that puts the lowest sphere on the ground,
@@ -13,12 +17,12 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict
+from pathlib import Path
 
 import numpy as np
 
 from solver import skeleton
-from solver.problem import BuiltProblem, Guess
+from solver.problem import BuiltProblem, Guess, config_dict
 from solver.solution import GaitSolution
 
 #: Penetration [m] of the lowest sphere in the guess: about the static depth in stance.
@@ -138,7 +142,10 @@ def from_solution(problem: BuiltProblem, solution: GaitSolution) -> Guess:
 
 
 def _same_problem(problem: BuiltProblem, solution: GaitSolution) -> bool:
-    return solution.config == asdict(problem.config) and solution.variables.size == problem.lbx.size
+    return (
+        solution.config == config_dict(problem.config)
+        and solution.variables.size == problem.lbx.size
+    )
 
 
 def resample_solution(
@@ -164,3 +171,69 @@ def resample_solution(
     tau = resample(solution.actuator_torques) if na else np.zeros((0, len(t)))
     qddot = np.gradient(qdot, t, axis=1)
     return duration, cycle.speed_m_s, np.vstack([q, qdot, a]), np.vstack([e, tau, qddot])
+
+
+#: The built-in model's reference walk (see ``studies/derive_reference_guess.py``).
+REFERENCE_GUESS_PATH = Path(__file__).parent / "models" / "gait2d_guess.csv"
+
+
+def read_reference(path: str | Path | None = None) -> tuple[tuple[str, ...], np.ndarray]:
+    """Coordinate names and rows (time [s], then coordinates) of a reference walk CSV."""
+    path = Path(path) if path is not None else REFERENCE_GUESS_PATH
+    try:
+        lines = [
+            ln for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")
+        ]
+    except FileNotFoundError:
+        raise ValueError(f"reference guess file not found: {path}") from None
+    header = tuple(h.strip() for h in lines[0].split(","))
+    if header[0] != "time":
+        raise ValueError(f"{path}: the first column must be 'time', got {header[0]!r}")
+    data = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
+    return header[1:], data
+
+
+def from_reference(
+    problem: BuiltProblem, speed_m_s: float, path: str | Path | None = None
+) -> Guess:
+    """A guess from a reference walk of the model (default: the built-in model's, a
+    predictive solution of Falisse et al. 2019 shipped with Moco's example2DWalking).
+
+    The half cycle's joint angles are kept; its duration is set so that the reference's
+    step length is walked at ``speed_m_s``; velocities and accelerations by differentiation.
+
+    Raises
+    ------
+    ValueError
+        When the reference's coordinates are not the model's.
+    """
+    names, data = read_reference(path)
+    model = problem.model
+    if set(names) != set(model.coordinate_names):
+        raise ValueError(
+            f"the reference walk's coordinates {sorted(names)} are not the model's "
+            f"{sorted(model.coordinate_names)}"
+        )
+    t_ref = data[:, 0] - data[0, 0]
+    tx = model.coordinate_index("pelvis_tx")
+    ref_tx = data[:, 1 + names.index("pelvis_tx")]
+    duration = float(ref_tx[-1] - ref_tx[0]) / speed_m_s
+    tau = problem.transcription.tau
+    q = np.array(
+        [
+            np.interp(tau, t_ref / t_ref[-1], data[:, 1 + names.index(n)])
+            for n in model.coordinate_names
+        ]
+    )
+    q[tx] = speed_m_s * duration * tau
+    dt = duration * (tau[1] - tau[0])
+    qdot = np.gradient(q, dt, axis=1)
+    qdot[tx] = speed_m_s
+    qddot = np.gradient(qdot, dt, axis=1)
+    nm, na, n = len(model.muscles), len(model.actuators), len(tau)
+    q = _clip_rows(problem, q, "q:")
+    qdot = _clip_rows(problem, qdot, "qdot:")
+    qddot = _clip_rows(problem, qddot, "qddot:")
+    states = np.vstack([q, qdot, np.full((nm, n), GUESS_ACTIVATION)])
+    controls = np.vstack([np.full((nm, n), GUESS_ACTIVATION), np.zeros((na, n)), qddot])
+    return Guess(states, controls, duration, speed_m_s)

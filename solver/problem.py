@@ -18,6 +18,7 @@ again with new weights without rebuilding.
 from __future__ import annotations
 
 import functools
+import json
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -63,6 +64,8 @@ class ProblemConfig:
     model_path : model file, ``None`` for the built-in one.
     tolerance : IPOPT ``tol``.
     max_iterations : IPOPT ``max_iter``.
+    ipopt_options : further IPOPT options as (name, value) pairs (names without the
+        ``ipopt.`` prefix); they override the defaults.
     """
 
     intervals: int = 50
@@ -72,6 +75,7 @@ class ProblemConfig:
     model_path: str | None = None
     tolerance: float = 1e-4
     max_iterations: int = 2000
+    ipopt_options: tuple[tuple[str, str | float | int], ...] = ()
 
     def __post_init__(self) -> None:
         Transcription(self.scheme, self.intervals)
@@ -156,6 +160,7 @@ class BuiltProblem:
                 "ipopt.sb": "yes",
                 "print_time": False,
             }
+            opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
             if warm:
                 opts.update(
                     {
@@ -489,6 +494,12 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     )
 
 
+def config_dict(config: ProblemConfig) -> dict[str, Any]:
+    """The configuration as plain JSON data (what a saved solution carries)."""
+    data: dict[str, Any] = json.loads(json.dumps(asdict(config)))
+    return data
+
+
 @functools.lru_cache(maxsize=8)
 def get_problem(config: ProblemConfig) -> BuiltProblem:
     """The built problem of ``config``, built on first use and kept for the process."""
@@ -606,7 +617,7 @@ def solve(
             - cycle.coordinates[0, problem.model.coordinate_index("pelvis_tx")]
         ),
         stride_duration_s=cycle.duration_s,
-        config=asdict(problem.config),
+        config=config_dict(problem.config),
         variables=w,
         lam_x=np.asarray(result["lam_x"]).ravel(),
         lam_g=np.asarray(result["lam_g"]).ravel(),

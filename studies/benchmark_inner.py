@@ -31,7 +31,6 @@ from solver.problem import ProblemConfig, get_problem, solve
 from solver.solution import GaitSolution
 from tuner.inner import targets
 from tuner.normative import load_normative
-from tuner.tracking import kinematic_curves
 
 SINGLE = ("cot", "muscle_activity", "head_stability", "impact", "tracking")
 RANDOM_CRITERIA = ("cot", "muscle_activity", "head_stability", "impact", "knee_ligament")
@@ -99,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
         flush=True,
     )
     mean, weight = targets(problem, normative)
-    default = guesses.from_kinematics(problem, kinematic_curves(normative), SPEED)
+    default = guesses.from_reference(problem, SPEED)
     runs: list[Run] = []
 
     alone: dict[str, GaitSolution] = {}

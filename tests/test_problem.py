@@ -88,13 +88,15 @@ def test_weights_are_parameters_not_rebuilds(problem: BuiltProblem) -> None:
     assert get_problem(ProblemConfig(intervals=MESH)) is problem
 
 
-def test_save_load_lossless(tmp_path: Path, cold: GaitSolution) -> None:
+def test_save_load_lossless(tmp_path: Path, problem: BuiltProblem, cold: GaitSolution) -> None:
     path = save_solution(cold, tmp_path / "s.npz")
     back = load_solution(path)
     assert back.summary() == cold.summary()
     np.testing.assert_array_equal(back.variables, cold.variables)
     np.testing.assert_array_equal(back.cycle.coordinates, cold.cycle.coordinates)
     np.testing.assert_array_equal(back.activations, cold.activations)
+    # A reloaded solution still warm-starts its own problem (multipliers included).
+    assert guesses.from_solution(problem, back).lam_x is not None
 
 
 @pytest.mark.opensim
@@ -170,3 +172,18 @@ def test_other_configurations_converge(config: ProblemConfig) -> None:
         assert 0.4 <= sol.speed_m_s <= 2.5
     else:
         assert sol.speed_m_s == SPEED
+
+
+def test_reference_guess_converges(problem: BuiltProblem) -> None:
+    guess = guesses.from_reference(problem, SPEED)
+    # The reference walks 0.6235 m per half cycle (its pelvis_tx), at the imposed speed.
+    assert guess.duration_s == pytest.approx(0.62347006 / SPEED, rel=1e-6)
+    sol = solve(problem, {"muscle_activity": 1.0}, guess, SPEED)
+    assert sol.success, sol.diagnosis()
+
+
+def test_reference_guess_rejects_another_model(tmp_path: Path, problem: BuiltProblem) -> None:
+    bad = tmp_path / "ref.csv"
+    bad.write_text("time,hip\n0,0\n1,1\n")
+    with pytest.raises(ValueError, match="not the model's"):
+        guesses.from_reference(problem, SPEED, bad)

@@ -76,7 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     sol.add_argument("--mesh", type=int, default=50, help="mesh intervals (default 50)")
     sol.add_argument("--scheme", default="trapezoidal", help="trapezoidal | hermite_simpson")
     sol.add_argument("--speed", default="1.2", help="imposed speed [m/s] or 'free'")
-    sol.add_argument("--guess", default="normative", help="normative | tracking | SOLUTION.npz")
+    sol.add_argument(
+        "--guess", default="reference", help="reference | normative | tracking | SOLUTION.npz"
+    )
     sol.add_argument("--normative", default=None, help="normative set (guess, tracking)")
     sol.add_argument("--out", default="out", help="output folder (default ./out)")
     sol.add_argument("--json", action="store_true", help="print the summary as JSON")

@@ -33,7 +33,7 @@ from solver.solution import GaitSolution, load_solution, save_solution
 from tuner.normative import NormativeSet, load_normative
 from tuner.tracking import kinematic_curves, tracking_targets
 
-GUESS_KINDS = ("normative", "tracking")
+GUESS_KINDS = ("reference", "normative", "tracking")
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,7 @@ class SolveRequest:
 
     weights: dict[str, float]
     speed_m_s: float
-    guess: str = "normative"
+    guess: str = "reference"
 
 
 def parse_weights(text: str) -> dict[str, float]:
@@ -86,13 +86,21 @@ def targets(problem: BuiltProblem, normative: NormativeSet) -> tuple[np.ndarray,
 def initial_guess(
     problem: BuiltProblem, normative: NormativeSet, kind: str, speed_m_s: float
 ) -> Guess:
-    """The guess of ``kind``: ``normative`` (the set's kinematics) or ``tracking`` (a solve
-    of the tracking problem from that guess — Lin & Pandy 2017's practice)."""
+    """The guess of ``kind``.
+
+    ``reference``: the model's reference walk (built-in model only; the default),
+    ``normative``: the normative set's kinematics, ``tracking``: a solve of the tracking
+    problem from the normative guess (Lin & Pandy 2017's practice).
+    """
+    if kind == "reference":
+        if problem.config.model_path is not None:
+            raise ValueError("--guess reference exists for the built-in model only; use normative")
+        return guesses.from_reference(problem, speed_m_s)
+    if kind not in GUESS_KINDS:
+        raise ValueError(f"--guess must be one of {', '.join(GUESS_KINDS)} or a solution file")
     base = guesses.from_kinematics(problem, kinematic_curves(normative), speed_m_s)
     if kind == "normative":
         return base
-    if kind != "tracking":
-        raise ValueError(f"--guess must be one of {', '.join(GUESS_KINDS)} or a solution file")
     mean, weight = targets(problem, normative)
     tracked = solve(problem, {"tracking": 1.0}, base, speed_m_s, mean, weight)
     return guesses.from_solution(problem, tracked)

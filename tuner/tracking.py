@@ -26,15 +26,19 @@ _GRF_NAMES = {0: "grf_x", 1: "grf_y"}
 
 
 def kinematic_curves(normative: NormativeSet) -> dict[str, FloatArray]:
-    """Right-leg joint angles [rad] over the cycle in OpenSim's signs, for the guess.
+    """Joint angles [rad] over the cycle in OpenSim's signs, for the guess.
 
-    Pelvis tilt is left out: its zero differs between the model and gait-lab data.
+    Right leg (the left follows half a cycle later), pelvis tilt without an offset (the
+    model walks with its pelvis tilted about 15° forward in Falisse et al. 2019's solution
+    shipped with Moco, close to the gait-lab 10–12°), and the lumbar joint set to keep
+    the trunk upright (lumbar = −pelvis tilt).
     """
     curves: dict[str, FloatArray] = {}
     for variable, (coordinate, sign) in ANGLE_MAP.items():
-        if variable == PELVIS_TILT or variable not in normative.variables:
-            continue
-        curves[coordinate] = sign * np.radians(normative.mean[normative.index(variable)])
+        if variable in normative.variables:
+            curves[coordinate] = sign * np.radians(normative.mean[normative.index(variable)])
+    if "pelvis_tilt" in curves:
+        curves["lumbar"] = -curves["pelvis_tilt"]
     return curves
 
 

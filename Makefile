@@ -15,10 +15,11 @@ install: $(BIN)/python
 install-test: $(BIN)/python
 	$(BIN)/pip install -e '.[test,opensim]'
 
-# The main job on the embedded default. Until the tuner exists this is the model proof:
-# the project's model against OpenSim's own numbers.
+# The main job on the embedded default. Until the tuner exists: the model proof (the
+# project's model against OpenSim's own numbers), then one predictive solve.
 demo: install
 	$(BIN)/gaittune check model --states 100
+	$(BIN)/gaittune solve --weights muscle_activity=1 --mesh 25 --out out/demo
 
 lint: install-test
 	$(BIN)/ruff check solver tuner api studies tests

@@ -39,22 +39,34 @@ def _write_table(
     return path
 
 
-def export_states(model: Model, solution: GaitSolution, path: str | Path) -> Path:
-    """Write the full cycle's q, q̇ and activations as an OpenSim states ``.sto`` file."""
-    cycle = solution.cycle
+def write_states(
+    model: Model,
+    time: np.ndarray,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    activations: np.ndarray,
+    path: str | Path,
+) -> Path:
+    """Write states (q, q̇ [n × n_q], activations [n × n_m]) as an OpenSim ``.sto`` file."""
     joint_of = {c: s.joint for s in model.segments for c in s.coordinates}
     header = ["time"]
-    columns = [cycle.time]
-    for j, name in enumerate(cycle.coordinate_names):
+    columns = [time]
+    for j, name in enumerate(model.coordinate_names):
         header += [
             f"/jointset/{joint_of[name]}/{name}/value",
             f"/jointset/{joint_of[name]}/{name}/speed",
         ]
-        columns += [cycle.coordinates[:, j], cycle.speeds[:, j]]
-    for k, name in enumerate(cycle.muscle_names):
+        columns += [q[:, j], qdot[:, j]]
+    for k, name in enumerate(model.muscle_names):
         header.append(f"/{name}/activation")
-        columns.append(solution.activations[:, k])
+        columns.append(activations[:, k])
     return _write_table(Path(path), "states", header, np.column_stack(columns))
+
+
+def export_states(model: Model, solution: GaitSolution, path: str | Path) -> Path:
+    """Write the full cycle's q, q̇ and activations as an OpenSim states ``.sto`` file."""
+    c = solution.cycle
+    return write_states(model, c.time, c.coordinates, c.speeds, solution.activations, path)
 
 
 def centre_of_pressure(model: Model, solution: GaitSolution) -> dict[str, np.ndarray]:

@@ -9,6 +9,7 @@ Forward dynamics from the implicit form: the inverse-dynamics residual is linear
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import casadi as ca
@@ -22,14 +23,19 @@ from solver.solution import GaitSolution
 
 @dataclass(frozen=True)
 class ValidationResult:
-    """End-state differences of a forward integration.
+    """End-state differences of forward integrations.
 
-    ``mean_abs_difference`` is over all states (q [rad | m], q̇ [rad/s | m/s], a [-]);
-    ``by_group`` splits it into ``q``, ``qdot`` and ``a``.
+    ``mean_abs_difference``: one integration over the whole half cycle from the initial
+    state (`000_*.txt`'s measure), mean over all states (q [rad | m], q̇ [rad/s | m/s],
+    a [-]); ``by_group`` splits it into ``q``, ``qdot`` and ``a``. Walking is unstable, so
+    this difference grows exponentially with any error; ``per_interval`` integrates each
+    mesh interval from its collocated start state instead (multiple shooting) and gives
+    the mean absolute difference at the intervals' ends: the transcription's local error.
     """
 
     mean_abs_difference: float
     by_group: dict[str, float]
+    per_interval: float
     integrator: str
     steps: int
 
@@ -75,10 +81,19 @@ def validate(
         uc = np.array([np.interp(time, t, row) for row in controls])
         return np.asarray(fwd(state, uc)).ravel()
 
-    result = solve_ivp(rhs, (0.0, duration), x[:, 0], method="Radau", rtol=rtol, atol=atol)
-    if not result.success:
-        raise ValueError(f"forward integration failed: {result.message}")
-    diff = np.abs(result.y[:, -1] - x[:, -1])
+    def integrate(t0: float, t1: float, x0: np.ndarray) -> tuple[np.ndarray, int]:
+        result = solve_ivp(rhs, (t0, t1), x0, method="Radau", rtol=rtol, atol=atol)
+        if not result.success:
+            raise ValueError(f"forward integration failed: {result.message}")
+        return result.y[:, -1], int(result.t.size)
+
+    end, steps = integrate(0.0, duration, x[:, 0])
+    diff = np.abs(end - x[:, -1])
+    mesh = problem.transcription.mesh_points
+    local = [
+        np.abs(integrate(t[i], t[j], x[:, i])[0] - x[:, j]).mean()
+        for i, j in itertools.pairwise(mesh)
+    ]
     nq = lay.n_q
     return ValidationResult(
         mean_abs_difference=float(diff.mean()),
@@ -87,6 +102,7 @@ def validate(
             "qdot": float(diff[nq : 2 * nq].mean()),
             "a": float(diff[2 * nq :].mean()),
         },
+        per_interval=float(np.mean(local)),
         integrator="scipy Radau",
-        steps=int(result.t.size),
+        steps=steps,
     )

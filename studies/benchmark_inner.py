@@ -78,6 +78,49 @@ def summarise(runs: list[Run], start: str) -> dict[str, Any]:
     }
 
 
+def moco_comparison(mesh: int) -> dict[str, Any]:
+    """Moco's example prediction and ours, equivalent effort problem, same guess, one core.
+
+    Ours: ``muscle_activity`` (activations squared; Moco's effort is controls cubed) from
+    the reference walk. The ratio is Moco's wall time over ours.
+    """
+    import tempfile
+    from pathlib import Path
+
+    from solver.export import write_states
+    from solver.opensim_oracle.client import run_oracle
+
+    problem = get_problem(ProblemConfig(intervals=mesh))
+    start = guesses.from_reference(problem, SPEED)
+    ours = solve(problem, {"muscle_activity": 1.0}, start, SPEED)
+    osim = Path(__file__).resolve().parents[1] / "solver" / "models" / "2D_gait.osim"
+    nq = len(problem.model.coordinates)
+    x = start.states
+    with tempfile.TemporaryDirectory() as tmp:
+        half = write_states(
+            problem.model,
+            problem.transcription.tau * start.duration_s,
+            x[:nq].T,
+            x[nq : 2 * nq].T,
+            x[2 * nq :].T,
+            Path(tmp) / "guess.sto",
+        )
+        moco = run_oracle(
+            "moco_predict",
+            {"osim": str(osim), "guess_sto": str(half), "intervals": mesh, "threads": 1},
+        )
+    result = {
+        "ours_s": ours.wall_time_s,
+        "ours_iterations": ours.iterations,
+        "ours_success": ours.success,
+        "moco_s": float(moco["wall_time_s"]),
+        "moco_iterations": int(moco["iterations"]),
+        "moco_success": bool(moco["success"]),
+    }
+    result["ratio"] = result["moco_s"] / result["ours_s"]
+    return result
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -87,8 +130,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--vectors", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", default=None, help="write the runs and summary to this file")
+    parser.add_argument(
+        "--moco",
+        action="store_true",
+        help="also solve Moco's 2-D predictive walking problem (needs the opensim extra; ~1 h)",
+    )
+    parser.add_argument("--only-moco", action="store_true", help="just the Moco comparison")
     args = parser.parse_args(argv)
 
+    if args.only_moco:
+        print(json.dumps(moco_comparison(args.mesh), indent=1))
+        return 0
     normative = load_normative()
     t0 = time.perf_counter()
     problem = get_problem(ProblemConfig(intervals=args.mesh, scheme=args.scheme))
@@ -133,6 +185,8 @@ def main(argv: list[str] | None = None) -> int:
         "all_cold": summarise(runs, "cold"),
         "peak_rss_mib": peak_rss_mib(),
     }
+    if args.moco:
+        summary["moco"] = moco_comparison(args.mesh)
     print(json.dumps(summary, indent=1))
     if args.json:
         with open(args.json, "w") as f:

@@ -224,7 +224,7 @@ def cli_validate(args: argparse.Namespace) -> int:
     rows: list[dict[str, Any]] = []
     print(
         f"{'intervals':>9} {'status':<22} {'objective':>12} {'end-state diff':>15} "
-        f"{'q':>9} {'qdot':>9} {'a':>9} {'solve s':>8}"
+        f"{'q':>9} {'qdot':>9} {'a':>9} {'per interval':>13} {'solve s':>8}"
     )
     previous: GaitSolution | None = None
     for mesh in meshes:
@@ -241,6 +241,7 @@ def cli_validate(args: argparse.Namespace) -> int:
                 "status": solution.status,
                 "objective": solution.objective,
                 "end_state_difference": result.mean_abs_difference,
+                "per_interval_difference": result.per_interval,
                 **result.by_group,
             }
         )
@@ -248,7 +249,7 @@ def cli_validate(args: argparse.Namespace) -> int:
             f"{mesh:9d} {solution.status:<22} {solution.objective:12.6g} "
             f"{result.mean_abs_difference:15.4g} {result.by_group['q']:9.3g} "
             f"{result.by_group['qdot']:9.3g} {result.by_group['a']:9.3g} "
-            f"{solution.wall_time_s:8.1f}"
+            f"{result.per_interval:13.3g} {solution.wall_time_s:8.1f}"
         )
     if args.json:
         print(json.dumps(rows, indent=1))

@@ -11,9 +11,9 @@ import numpy as np
 
 
 def _tasks() -> dict[str, Callable[[dict[str, Any]], dict[str, np.ndarray]]]:
-    from solver.opensim_oracle import forces, kinematics
+    from solver.opensim_oracle import forces, kinematics, moco
 
-    return {**kinematics.TASKS, **forces.TASKS}
+    return {**kinematics.TASKS, **forces.TASKS, **moco.TASKS}
 
 
 def main(argv: list[str]) -> int:

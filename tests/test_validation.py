@@ -1,0 +1,40 @@
+"""Forward integration: the forward dynamics solve the implicit equations; the transcription
+error shrinks with the mesh."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from solver import guess as guesses
+from solver.problem import ProblemConfig, get_problem, solve
+from solver.validation import forward_dynamics_function, validate
+
+
+def test_forward_dynamics_zero_the_inverse_dynamics_residual() -> None:
+    problem = get_problem(ProblemConfig(intervals=10))
+    fwd = forward_dynamics_function(problem)
+    model = problem.model
+    nq, nm, na = len(model.coordinates), len(model.muscles), len(model.actuators)
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        q = np.array([rng.uniform(*c.working_range) for c in model.coordinates])
+        qdot = rng.uniform(-2, 2, nq)
+        a = rng.uniform(0.01, 1, nm)
+        u = np.concatenate([rng.uniform(0.01, 1, nm), rng.uniform(-50, 50, na)])
+        xdot = np.asarray(fwd(np.concatenate([q, qdot, a]), u)).ravel()
+        out = problem.node(q=q, qdot=qdot, qddot=xdot[nq : 2 * nq], a=a, e=u[:nm], tau_act=u[nm:])
+        assert np.abs(np.asarray(out["residual"])).max() < 1e-6
+        np.testing.assert_allclose(xdot[2 * nq :], np.asarray(out["adot"]).ravel(), rtol=1e-12)
+
+
+@pytest.mark.slow
+def test_transcription_error_shrinks_with_the_mesh() -> None:
+    errors = []
+    for mesh in (10, 20):
+        problem = get_problem(ProblemConfig(intervals=mesh))
+        sol = solve(problem, {"muscle_activity": 1.0}, guesses.from_reference(problem, 1.2), 1.2)
+        assert sol.success
+        errors.append(validate(problem, sol).per_interval)
+    print("per-interval end-state differences", errors)
+    assert errors[1] < errors[0] / 2

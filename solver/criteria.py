@@ -35,16 +35,34 @@ CRITERIA = ("cot", "muscle_activity", "head_stability", "impact", "knee_ligament
 REGULARISATION = "regularisation"
 
 #: ε of √(x² + ε²) for each smoothed absolute value, in the unit of x.
-SMOOTH_ABS = {"head_stability": 0.1, "impact": 10.0, "knee_ligament": 1e-3, "actuator_power": 0.1}
+SMOOTH_ABS = {"head_stability": 0.1, "impact": 1000.0, "knee_ligament": 1e-3, "actuator_power": 0.1}
 
 #: Weight of the fixed regularisation: mean over the cycle of Σ e² + Σ (q̈ / 100 s⁻²)² +
-#: Σ (τ_act / τ_max)². Small against any criterion at its usual weight; it keeps redundant
-#: muscles and the torque actuator determinate when the weighted criteria ignore them.
+#: Σ (τ_act / τ_max)², relative to the scaled objective (Σ wᵢJᵢ / Σ wᵢsᵢ ≈ 1, see
+#: :data:`TYPICAL`). It keeps redundant muscles and the torque actuator determinate when
+#: the weighted criteria ignore them; it is reported in the objective's units.
 REGULARISATION_WEIGHT = 1e-3
 
 #: Efficiency of positive and negative work of an ideal actuator counted as muscle
 #: (Umberger et al. 2003 take 0.25 as the efficiency of muscle in walking).
 ACTUATOR_EFFICIENCY = 0.25
+
+
+#: Typical size of each criterion in walking (the model's solutions at 1.2 m/s), used only
+#: to scale the NLP's objective to O(1): IPOPT minimises Σ wᵢJᵢ / Σ wᵢsᵢ.
+TYPICAL = {
+    "cot": 2.0,
+    "muscle_activity": 0.1,
+    "head_stability": 3.0,
+    "impact": 1e4,
+    "knee_ligament": 1.0,
+    "tracking": 1.0,
+}
+
+
+def typical_size(weights: Any) -> Any:
+    """Σ wᵢ sᵢ over the criteria (``weights`` indexed in :data:`CRITERIA` order)."""
+    return sum(weights[i] * TYPICAL[k] for i, k in enumerate(CRITERIA))
 
 
 def validate_weights(weights: dict[str, float]) -> dict[str, float]:

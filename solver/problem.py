@@ -436,7 +436,11 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
         * criteria.integral(reg_row, tr.quadrature, duration)
         / duration
     )
-    objective = sum(p_w[i] * values[k] for i, k in enumerate(criteria.CRITERIA)) + reg
+    # IPOPT sees the weighted sum divided by its typical size, so that its tolerances mean
+    # the same for any weights; the optimum is unchanged (the division is by a constant
+    # of the parameters) and the reported objective is multiplied back.
+    size = criteria.typical_size(p_w)
+    objective = sum(p_w[i] * values[k] for i, k in enumerate(criteria.CRITERIA)) / size + reg
 
     wvec = ca.vertcat(*head, ca.vec(xt), ca.vec(ut))
     pvec = ca.vertcat(p_w, p_speed, ca.vec(p_mean), ca.vec(p_tw))
@@ -446,7 +450,7 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     terms = ca.Function(
         "terms",
         [wvec, pvec],
-        [ca.vertcat(*(values[k] for k in criteria.CRITERIA), reg)],
+        [ca.vertcat(*(values[k] for k in criteria.CRITERIA), reg, size)],
         ["w", "p"],
         ["terms"],
     ).expand()
@@ -597,6 +601,7 @@ def solve(
     g = np.asarray(result["g"]).ravel()
     terms = np.asarray(problem.terms(w, p)).ravel()
     values = {k: float(terms[i]) for i, k in enumerate(criteria.CRITERIA)}
+    size = float(terms[-1])
     cycle, activations, torques = _full_cycle(problem, w, speed_m_s)
     success = bool(stats["success"])
     return GaitSolution(
@@ -608,10 +613,10 @@ def solve(
         status=str(stats["return_status"]),
         iterations=int(stats["iter_count"]),
         wall_time_s=wall,
-        objective=float(result["f"]),
+        objective=float(result["f"]) * size,
         criteria=values,
         weights=weights,
-        regularisation=float(terms[-1]),
+        regularisation=float(terms[-2]) * size,
         stride_length_m=float(
             cycle.coordinates[-1, problem.model.coordinate_index("pelvis_tx")]
             - cycle.coordinates[0, problem.model.coordinate_index("pelvis_tx")]

@@ -38,7 +38,8 @@ REGULARISATION = "regularisation"
 SMOOTH_ABS = {"head_stability": 0.1, "impact": 1000.0, "knee_ligament": 1e-3, "actuator_power": 0.1}
 
 #: Weight of the fixed regularisation: mean over the cycle of Σ e² + Σ (q̈ / 100 s⁻²)² +
-#: Σ (τ_act / τ_max)², relative to the scaled objective (Σ wᵢJᵢ / Σ wᵢsᵢ ≈ 1, see
+#: Σ (τ_act / τ_max)², plus Σ over mesh intervals of the squared excitation changes,
+#: relative to the scaled objective (Σ wᵢJᵢ / Σ wᵢsᵢ ≈ 1, see
 #: :data:`TYPICAL`). It keeps redundant muscles and the torque actuator determinate when
 #: the weighted criteria ignore them; it is reported in the objective's units.
 REGULARISATION_WEIGHT = 1e-3

@@ -431,10 +431,11 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     distance = speed * duration
     values = criteria.criterion_values(rows, tr.quadrature, duration, distance)
     reg_row = ca.sum1(e**2) + ca.sum1((qddot / 100.0) ** 2) + ca.sum1(effort**2)
-    reg = (
-        criteria.REGULARISATION_WEIGHT
-        * criteria.integral(reg_row, tr.quadrature, duration)
-        / duration
+    # Excitation changes between consecutive points: without them the trapezoidal scheme
+    # lets excitations alternate from point to point (seen in vasti and glut_max) at no cost.
+    chatter = ca.sum2(ca.sum1((e[:, 1:] - e[:, :-1]) ** 2)) * (tr.intervals / (n - 1))
+    reg = criteria.REGULARISATION_WEIGHT * (
+        criteria.integral(reg_row, tr.quadrature, duration) / duration + chatter
     )
     # IPOPT sees the weighted sum divided by its typical size, so that its tolerances mean
     # the same for any weights; the optimum is unchanged (the division is by a constant

@@ -50,7 +50,8 @@ def main(argv: list[str] | None = None) -> int:
         if i == 0 or (i + 1) % 10 == 0:
             peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
             rss = rss_mib()
-            print(f"solve {i + 1:4d}: RSS {rss:.0f} MiB, peak {peak:.0f} MiB, ok {converged}", flush=True)
+            line = f"solve {i + 1:4d}: RSS {rss:.0f} MiB, peak {peak:.0f} MiB, ok {converged}"
+            print(line, flush=True)
     return 0
 
 

@@ -26,6 +26,7 @@ of the summed rates by body mass and distance for a cost of transport [J/(kg·m)
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol
 
@@ -256,27 +257,6 @@ def bhargava2004_terms(
     return MetabolicTerms(activation_heat, maintenance_heat, shortening_heat, work, heat + work)
 
 
-def bhargava2004_rate(
-    muscle: Muscle,
-    excitation: Any,
-    activation: Any,
-    fiber_length: Any,
-    fiber_velocity: Any,
-    active_fiber_force: Any,
-    fiber_force: Any,
-) -> Any:
-    """Total of :func:`bhargava2004_terms` with the default options [W]."""
-    return bhargava2004_terms(
-        muscle,
-        excitation,
-        activation,
-        fiber_length,
-        fiber_velocity,
-        active_fiber_force,
-        fiber_force,
-    ).total
-
-
 # --------------------------------------------------------------------------------------
 # Umberger et al. (2003) with Umberger (2010)'s changes, smoothed
 # --------------------------------------------------------------------------------------
@@ -379,26 +359,34 @@ def umberger2010_terms(
     return MetabolicTerms(mass * h_am, zero, mass * h_sl, mass * w, mass * (heat + w))
 
 
-def umberger2010_rate(
-    muscle: Muscle,
-    excitation: Any,
-    activation: Any,
-    fiber_length: Any,
-    fiber_velocity: Any,
-    active_fiber_force: Any,
-    fiber_force: Any,
-) -> Any:
-    """Total of :func:`umberger2010_terms` with the default options [W]."""
-    return umberger2010_terms(
-        muscle,
-        excitation,
-        activation,
-        fiber_length,
-        fiber_velocity,
-        active_fiber_force,
-        fiber_force,
-    ).total
+def _total_of(terms: Callable[..., MetabolicTerms]) -> MetabolicModel:
+    """The per-muscle rate [W] of a ``*_terms`` function with its default options."""
 
+    def rate(
+        muscle: Muscle,
+        excitation: Any,
+        activation: Any,
+        fiber_length: Any,
+        fiber_velocity: Any,
+        active_fiber_force: Any,
+        fiber_force: Any,
+    ) -> Any:
+        return terms(
+            muscle,
+            excitation,
+            activation,
+            fiber_length,
+            fiber_velocity,
+            active_fiber_force,
+            fiber_force,
+        ).total
+
+    rate.__doc__ = f"Total of :func:`{terms.__name__}` with the default options [W]."
+    return rate
+
+
+bhargava2004_rate = _total_of(bhargava2004_terms)
+umberger2010_rate = _total_of(umberger2010_terms)
 
 METABOLIC_MODELS: dict[str, MetabolicModel] = {
     "bhargava2004": bhargava2004_rate,

@@ -148,8 +148,14 @@ class BuiltProblem:
         return self.transcription.n_points
 
     def solver(self, warm: bool) -> ca.Function:
-        """IPOPT on this NLP; the warm-start variant keeps the initial point and multipliers."""
+        """IPOPT on this NLP; the warm-start variant keeps the initial point and multipliers.
+
+        One variant is kept at a time: each holds its own expanded derivatives (about 1 GB
+        at 100 intervals), and two would take a process past 2 GiB. A switch rebuilds
+        (about 8 s at 50 intervals); the tuner's warm starts rarely switch.
+        """
         if warm not in self._solvers:
+            self._solvers.clear()
             opts: dict[str, Any] = {
                 "ipopt.tol": self.config.tolerance,
                 "ipopt.constr_viol_tol": 1e-6,

@@ -639,7 +639,15 @@ def solve(
         lam_g=np.asarray(result["lam_g"]).ravel(),
         violations=() if success else _violations(problem, g),
         at_bounds=() if success else _at_bounds(problem, w),
+        primal_infeasibility=_last(stats, "inf_pr"),
+        dual_infeasibility=_last(stats, "inf_du"),
     )
+
+
+def _last(stats: dict[str, Any], key: str) -> float:
+    """The last iterate's value of an IPOPT iteration statistic (nan when absent)."""
+    history = stats.get("iterations", {}).get(key, [])
+    return float(history[-1]) if history else float("nan")
 
 
 def evaluate_points(

@@ -333,6 +333,7 @@ class GaitSolution:
     variables, lam_x, lam_g : the NLP's scaled variables and multipliers (warm starts).
     violations : the largest constraint violations (empty when within tolerance).
     at_bounds : variables pinned at a bound (name@point and which bound).
+    primal_infeasibility, dual_infeasibility : IPOPT's at the last iterate (scaled NLP).
     """
 
     cycle: GaitCycle
@@ -355,6 +356,8 @@ class GaitSolution:
     lam_g: FloatArray
     violations: tuple[Violation, ...] = ()
     at_bounds: tuple[str, ...] = ()
+    primal_infeasibility: float = float("nan")
+    dual_infeasibility: float = float("nan")
 
     @property
     def weighted(self) -> dict[str, float]:
@@ -374,9 +377,21 @@ class GaitSolution:
         """Why a solve failed, in terms a user can act on (empty when it succeeded)."""
         if self.success:
             return ""
-        lines = [f"IPOPT ended with {self.status} after {self.iterations} iterations."]
+        lines = [
+            f"IPOPT ended with {self.status} after {self.iterations} iterations "
+            f"(constraint violation {self.primal_infeasibility:.2g}, dual infeasibility "
+            f"{self.dual_infeasibility:.2g})."
+        ]
+        if not self.violations:
+            lines.append(
+                "The last point satisfies the constraints: it is a walk, but not proven "
+                "optimal; a warm start from it, or another guess, usually finishes it."
+            )
         if self.violations:
-            lines.append("Largest constraint violations:")
+            lines.append(
+                "Largest constraint violations (scaled: dynamics residuals in 100 N·m or body "
+                "weights, defects in each state's typical size, gaps in m):"
+            )
             lines += [f"  {v}" for v in self.violations]
         if self.at_bounds:
             lines.append("Variables pinned at their bounds:")
@@ -403,6 +418,8 @@ class GaitSolution:
             "config": dict(self.config),
             "violations": [asdict(v) for v in self.violations],
             "at_bounds": list(self.at_bounds),
+            "primal_infeasibility": self.primal_infeasibility,
+            "dual_infeasibility": self.dual_infeasibility,
         }
 
 
@@ -473,4 +490,6 @@ def load_solution(path: str | Path) -> GaitSolution:
         lam_g=arrays["lam_g"],
         violations=tuple(Violation(**v) for v in meta["violations"]),
         at_bounds=tuple(meta["at_bounds"]),
+        primal_infeasibility=float(meta["primal_infeasibility"]),
+        dual_infeasibility=float(meta["dual_infeasibility"]),
     )

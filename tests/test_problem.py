@@ -187,3 +187,19 @@ def test_reference_guess_rejects_another_model(tmp_path: Path, problem: BuiltPro
     bad.write_text("time,hip\n0,0\n1,1\n")
     with pytest.raises(ValueError, match="not the model's"):
         guesses.from_reference(problem, SPEED, bad)
+
+
+def test_failed_solve_is_a_result_that_says_why(problem: BuiltProblem) -> None:
+    """An iteration cap too small to converge: no exception, a diagnosis a user can act on."""
+    capped = get_problem(ProblemConfig(intervals=MESH, max_iterations=3))
+    guess = guesses.from_kinematics(capped, kinematic_curves(load_normative()), SPEED)
+    sol = solve(capped, {"muscle_activity": 1.0}, guess, SPEED)
+    assert not sol.success
+    assert sol.status == "Maximum_Iterations_Exceeded" and sol.iterations == 3
+    assert sol.violations, "an unconverged point far from the guess violates constraints"
+    text = sol.diagnosis()
+    assert "Largest constraint violations" in text
+    assert any(
+        v.constraint.startswith(("defect:", "dynamics:", "periodic")) for v in sol.violations
+    )
+    assert sol.primal_infeasibility > 1e-6

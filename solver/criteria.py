@@ -32,7 +32,6 @@ import casadi as ca
 import numpy as np
 
 CRITERIA = ("cot", "muscle_activity", "head_stability", "impact", "knee_ligament", "tracking")
-REGULARISATION = "regularisation"
 
 #: ε of √(x² + ε²) for each smoothed absolute value, in the unit of x.
 SMOOTH_ABS = {"head_stability": 0.1, "impact": 1000.0, "knee_ligament": 1e-3, "actuator_power": 0.1}

@@ -35,3 +35,25 @@ sqrt = _dispatch(np.sqrt, ca.sqrt)
 exp = _dispatch(np.exp, ca.exp)
 log = _dispatch(np.log, ca.log)
 tanh = _dispatch(np.tanh, ca.tanh)
+
+
+def fmin(a: Any, b: Any) -> Any:
+    """Elementwise minimum (not differentiable where a = b)."""
+    return ca.fmin(a, b) if is_symbolic(a) or is_symbolic(b) else np.minimum(a, b)
+
+
+def fmax(a: Any, b: Any) -> Any:
+    """Elementwise maximum (not differentiable where a = b)."""
+    return ca.fmax(a, b) if is_symbolic(a) or is_symbolic(b) else np.maximum(a, b)
+
+
+def where_positive(cond: Any, if_positive: Any, otherwise: Any) -> Any:
+    """``if_positive`` where ``cond > 0``, else ``otherwise`` (a hard switch)."""
+    if is_symbolic(cond):
+        return ca.if_else(cond > 0, if_positive, otherwise)
+    return np.where(np.asarray(cond) > 0, if_positive, otherwise)
+
+
+def smooth_step(x: Any, steepness: float) -> Any:
+    """Smooth Heaviside ½ + ½ tanh(b x) [-]."""
+    return 0.5 + 0.5 * tanh(steepness * x)

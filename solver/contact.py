@@ -32,17 +32,10 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-import casadi as ca
 import numpy as np
 
 from solver import backend as bk
 from solver.model import ContactSphere
-
-
-def _fmin(a: Any, b: Any) -> Any:
-    if bk.is_symbolic(a) or bk.is_symbolic(b):
-        return ca.fmin(a, b)
-    return np.minimum(a, b)
 
 
 class ContactForce(NamedTuple):
@@ -138,7 +131,7 @@ def smooth_contact_force(
     v_slip = bk.sqrt(v_slip_x**2 + constant_contact_force)
     v_rel = v_slip / transition_velocity
     mu = (
-        _fmin(v_rel, 1.0)
+        bk.fmin(v_rel, 1.0)
         * (dynamic_friction + 2.0 * (static_friction - dynamic_friction) / (1.0 + v_rel**2))
         + viscous_friction * v_slip
     )

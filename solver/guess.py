@@ -107,15 +107,29 @@ def from_kinematics(
     qdot_full[tx] = speed_m_s
     qddot_full = _periodic_derivative(qdot_full, dt)
     n = len(tau)
-    q, qdot, qddot = q_full[:, :n], qdot_full[:, :n], qddot_full[:, :n]
+    return _resting_muscles(
+        problem, q_full[:, :n], qdot_full[:, :n], qddot_full[:, :n], T, speed_m_s
+    )
+
+
+def _resting_muscles(
+    problem: BuiltProblem,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    qddot: np.ndarray,
+    duration_s: float,
+    speed_m_s: float,
+) -> Guess:
+    """A guess from kinematics at the points, clipped to the bounds, with every muscle at
+    :data:`GUESS_ACTIVATION` and the actuators idle."""
+    model = problem.model
+    nm, na, n = len(model.muscles), len(model.actuators), q.shape[1]
     q = _clip_rows(problem, q, "q:")
     qdot = _clip_rows(problem, qdot, "qdot:")
     qddot = _clip_rows(problem, qddot, "qddot:")
-    nm, na = len(model.muscles), len(model.actuators)
-    a = np.full((nm, n), GUESS_ACTIVATION)
-    states = np.vstack([q, qdot, a])
+    states = np.vstack([q, qdot, np.full((nm, n), GUESS_ACTIVATION)])
     controls = np.vstack([np.full((nm, n), GUESS_ACTIVATION), np.zeros((na, n)), qddot])
-    return Guess(states, controls, T, speed_m_s)
+    return Guess(states, controls, duration_s, speed_m_s)
 
 
 def _clip_rows(problem: BuiltProblem, values: np.ndarray, prefix: str) -> np.ndarray:
@@ -230,10 +244,4 @@ def from_reference(
     qdot = np.gradient(q, dt, axis=1)
     qdot[tx] = speed_m_s
     qddot = np.gradient(qdot, dt, axis=1)
-    nm, na, n = len(model.muscles), len(model.actuators), len(tau)
-    q = _clip_rows(problem, q, "q:")
-    qdot = _clip_rows(problem, qdot, "qdot:")
-    qddot = _clip_rows(problem, qddot, "qddot:")
-    states = np.vstack([q, qdot, np.full((nm, n), GUESS_ACTIVATION)])
-    controls = np.vstack([np.full((nm, n), GUESS_ACTIVATION), np.zeros((na, n)), qddot])
-    return Guess(states, controls, duration, speed_m_s)
+    return _resting_muscles(problem, q, qdot, qddot, duration, speed_m_s)

@@ -30,9 +30,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol
 
-import casadi as ca
-import numpy as np
-
 from solver import backend as bk
 from solver.model import Muscle
 from solver.muscles import active_force_length
@@ -41,24 +38,6 @@ from solver.muscles import active_force_length
 # metabolic models): σ = 0.25 MPa, ρ = 1059.7 kg/m³.
 DEFAULT_SPECIFIC_TENSION = 0.25e6
 DEFAULT_DENSITY = 1059.7
-
-
-def _fmax(a: Any, b: Any) -> Any:
-    if bk.is_symbolic(a) or bk.is_symbolic(b):
-        return ca.fmax(a, b)
-    return np.maximum(a, b)
-
-
-def _where(cond_positive: Any, if_positive: Any, otherwise: Any) -> Any:
-    """``if_positive`` where ``cond_positive > 0``, else ``otherwise`` (non-smooth)."""
-    if bk.is_symbolic(cond_positive):
-        return ca.if_else(cond_positive > 0, if_positive, otherwise)
-    return np.where(np.asarray(cond_positive) > 0, if_positive, otherwise)
-
-
-def _step(x: Any, steepness: float) -> Any:
-    """Smooth Heaviside ½ + ½ tanh(b x)."""
-    return 0.5 + 0.5 * bk.tanh(steepness * x)
 
 
 def muscle_mass(
@@ -150,7 +129,7 @@ def bhargava_fiber_length_dependence(norm_fiber_length: Any) -> Any:
     uses the same non-smooth curve in its "smoothed" model).
     """
     x = norm_fiber_length
-    return 0.5 + _fmax(x - 0.5, 0.0) - 3.0 * _fmax(x - 1.0, 0.0) + 2.0 * _fmax(x - 1.5, 0.0)
+    return 0.5 + bk.fmax(x - 0.5, 0.0) - 3.0 * bk.fmax(x - 1.0, 0.0) + 2.0 * bk.fmax(x - 1.5, 0.0)
 
 
 def bhargava2004_terms(
@@ -212,8 +191,8 @@ def bhargava2004_terms(
     def conditional(cond: Any, left: Any, right: Any, steepness: float) -> Any:
         # OpenSim's switch: ``left`` where cond ≤ 0, ``right`` where cond > 0.
         if o.use_smoothing:
-            return left + (right - left) * _step(cond, steepness)
-        return _where(cond, right, left)
+            return left + (right - left) * bk.smooth_step(cond, steepness)
+        return bk.where_positive(cond, right, left)
 
     r = o.ratio_slow_twitch_fibers
     slow = r * bk.sin(0.5 * math.pi * exc)
@@ -334,8 +313,10 @@ def umberger2010_terms(
     r = o.ratio_slow_twitch_fibers
     s = o.aerobic_factor
 
-    a_dep = excitation + 0.5 * (activation - excitation) * _step(activation - excitation, b)
-    descending = _step(norm_length - 1.0, b)
+    a_dep = excitation + 0.5 * (activation - excitation) * bk.smooth_step(
+        activation - excitation, b
+    )
+    descending = bk.smooth_step(norm_length - 1.0, b)
     length_factor_am = 1.0 + (-0.6 + 0.6 * f_iso) * descending
     length_factor_sl = 1.0 + (f_iso - 1.0) * descending
 
@@ -346,7 +327,7 @@ def umberger2010_terms(
     alpha_slow = 100.0 / v_max_slow
     alpha_fast = 153.0 / v_max_fast
     alpha_lengthening = o.lengthening_heat_factor * alpha_slow
-    lengthening = _step(v_tilde, b)
+    lengthening = bk.smooth_step(v_tilde, b)
     h_shortening = -(alpha_slow * r + alpha_fast * (1.0 - r)) * v_tilde * a_dep**2 * s
     h_lengthening = alpha_lengthening * v_tilde * a_dep * s
     h_sl = (h_shortening + (h_lengthening - h_shortening) * lengthening) * length_factor_sl
@@ -354,7 +335,7 @@ def umberger2010_terms(
     w = -active_fiber_force * fiber_velocity * (1.0 - lengthening) / mass
 
     heat = h_am + h_sl
-    heat = heat + (o.minimum_heat_rate - heat) * _step(o.minimum_heat_rate - heat, b)
+    heat = heat + (o.minimum_heat_rate - heat) * bk.smooth_step(o.minimum_heat_rate - heat, b)
     zero = 0.0 * h_am
     return MetabolicTerms(mass * h_am, zero, mass * h_sl, mass * w, mass * (heat + w))
 

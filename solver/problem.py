@@ -147,6 +147,11 @@ class BuiltProblem:
     def n_points(self) -> int:
         return self.transcription.n_points
 
+    @functools.cached_property
+    def node_at_points(self) -> ca.Function:
+        """The node function mapped over the points (built once, used by every solve)."""
+        return self.node.map(self.n_points)
+
     def solver(self, warm: bool) -> ca.Function:
         """IPOPT on this NLP; the warm-start variant keeps the initial point and multipliers.
 
@@ -656,7 +661,12 @@ def evaluate_points(
     """The node function's outputs at every point of a trajectory (SI arrays)."""
     lay = layout(problem.model)
     nq, nm, na = lay.n_q, lay.n_m, lay.n_act
-    out = problem.node.map(states.shape[1])(
+    mapped = (
+        problem.node_at_points
+        if states.shape[1] == problem.n_points
+        else problem.node.map(states.shape[1])
+    )
+    out = mapped(
         q=states[:nq],
         qdot=states[nq : 2 * nq],
         a=states[2 * nq :],

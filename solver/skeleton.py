@@ -258,5 +258,5 @@ def knee_limit_torque(model: Model, knee_angle: Any, knee_speed: Any) -> Any:
     lim = model.knee_limit
     x = (knee_angle + lim.angle) / lim.smoothing
     spring = lim.stiffness * lim.smoothing * bk.log(1.0 + bk.exp(x))
-    switch = 0.5 * (1.0 + bk.tanh(x))
+    switch = bk.smooth_step(x, 1.0)
     return -spring - lim.damping * knee_speed * switch

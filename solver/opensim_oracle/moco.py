@@ -19,6 +19,7 @@ import numpy as np
 import opensim as osim
 
 from solver.opensim_oracle.common import quiet
+from solver.solution import mirror_name
 
 DEG = math.pi / 180.0
 
@@ -111,14 +112,7 @@ def moco_predict(request: dict[str, Any]) -> dict[str, np.ndarray]:
 
 def _swap_side(path: str) -> str:
     """The other side's state or control path (``_r`` ↔ ``_l`` in every name part)."""
-    parts = []
-    for part in path.split("/"):
-        if part.endswith("_r"):
-            part = part[:-2] + "_l"
-        elif part.endswith("_l"):
-            part = part[:-2] + "_r"
-        parts.append(part)
-    return "/".join(parts)
+    return "/".join(mirror_name(part) for part in path.split("/"))
 
 
 TASKS = {"moco_predict": moco_predict}

@@ -27,9 +27,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from solver import criteria
+from solver import codegen, criteria
 from solver.model import Model, load_model
 from solver.node import layout, node_function
+from solver.pointwise import PointKernel, point_kernel
 from solver.solution import GaitCycle, GaitSolution, Violation, assemble_full_cycle, mirror_indices
 from solver.transcription import Transcription
 
@@ -140,6 +141,8 @@ class BuiltProblem:
     node: ca.Function
     terms: ca.Function
     nlp: dict[str, Any]
+    derivatives: dict[str, ca.Function]
+    compiled: bool
     build_time_s: float
     _solvers: dict[bool, ca.Function] = field(default_factory=dict)
 
@@ -155,12 +158,9 @@ class BuiltProblem:
     def solver(self, warm: bool) -> ca.Function:
         """IPOPT on this NLP; the warm-start variant keeps the initial point and multipliers.
 
-        One variant is kept at a time: each holds its own expanded derivatives (about 1 GB
-        at 100 intervals), and two would take a process past 2 GiB. A switch rebuilds
-        (about 8 s at 50 intervals); the tuner's warm starts rarely switch.
+        Both variants share the problem's derivative Functions (built once, small).
         """
         if warm not in self._solvers:
-            self._solvers.clear()
             opts: dict[str, Any] = {
                 "ipopt.tol": self.config.tolerance,
                 "ipopt.constr_viol_tol": 1e-6,
@@ -174,6 +174,9 @@ class BuiltProblem:
                 "ipopt.print_level": 0,
                 "ipopt.sb": "yes",
                 "print_time": False,
+                # λ_p would need the derivatives of ψ w.r.t. the parameters: not used.
+                "calc_lam_p": False,
+                **self.derivatives,
             }
             opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
             if warm:
@@ -312,14 +315,84 @@ def mirror_matrices(model: Model) -> tuple[np.ndarray, np.ndarray]:
     return px, pu
 
 
+@functools.lru_cache(maxsize=4)
+def _kernel(
+    model_path: str | None, metabolic_model: str
+) -> tuple[PointKernel, tuple[ca.Function, ...], bool]:
+    """The point kernel of a model, its evaluators (compiled when possible) and whether
+    they are compiled. Mesh-independent: built once per process and model."""
+    model = load_model(model_path)
+    nm, na = len(model.muscles), len(model.actuators)
+    xs, us = _scales(model)
+    _, _, _, u_hi = _bounds(model)
+    kernel = point_kernel(
+        model, metabolic_model, xs, us, u_hi[nm : nm + na], len(tracked_names(model))
+    )
+    compiled = codegen.compile_functions(kernel.functions, f"gait_kernel_{metabolic_model}")
+    return kernel, compiled or kernel.functions, compiled is not None
+
+
+def _assembly(
+    block: ca.Sparsity,
+    index_rows: np.ndarray,
+    index_cols: np.ndarray,
+    shape: tuple[int, int],
+    upper: bool = False,
+) -> tuple[ca.Sparsity, ca.DM]:
+    """Place n copies of a sparse block into one matrix, summing where they overlap.
+
+    Copy k's entry (r, c) goes to (``index_rows[k, r]``, ``index_cols[k, c]``); a
+    negative index drops it; ``upper`` folds entries into the upper triangle. Returns the
+    sum's sparsity and the 0/1 matrix taking the copies' concatenated nonzeros to its
+    nonzeros.
+    """
+    br, bc = (np.asarray(v, int) for v in block.get_triplet())
+    n, nnz = index_rows.shape[0], len(br)
+    rows, cols = index_rows[:, br], index_cols[:, bc]
+    source = np.arange(n * nnz).reshape(n, nnz)
+    keep = (rows >= 0) & (cols >= 0)
+    rows, cols, source = rows[keep], cols[keep], source[keep]
+    if upper:
+        rows, cols = np.minimum(rows, cols), np.maximum(rows, cols)
+    sp, target = ca.Sparsity.triplet(shape[0], shape[1], rows.tolist(), cols.tolist(), True)
+    gather = ca.DM.triplet(
+        [int(t) for t in target],
+        [int(c) for c in source],
+        ca.DM.ones(len(target)),
+        sp.nnz(),
+        n * nnz,
+    )
+    return sp, gather
+
+
+def _assembled(mapped: ca.MX, pattern: tuple[ca.Sparsity, ca.DM]) -> ca.MX:
+    """The sum of a mapped kernel output's blocks, placed by :func:`_assembly`."""
+    sp, gather = pattern
+    return ca.MX(sp, ca.mtimes(gather, mapped.nz[:]))
+
+
+def _constant(expr: ca.SX, *free: ca.SX, what: str) -> None:
+    """Guard the structure the derivative assembly relies on (a programming error)."""
+    for sym in free:
+        if ca.depends_on(expr, sym):
+            raise RuntimeError(f"the NLP is not affine in the point kernel: {what}")
+
+
 def build_problem(config: ProblemConfig) -> BuiltProblem:
-    """Build the NLP of ``config`` (use :func:`get_problem` for the cached one)."""
+    """Build the NLP of ``config`` (use :func:`get_problem` for the cached one).
+
+    The NLP is written affine in the point kernel's values ψ (:mod:`solver.pointwise`):
+    its objective and constraints are SX expressions of the variables w, the parameters
+    and a symbol for ψ at every point; the first and second derivatives combine those
+    expressions' own (cheap, exact) derivatives with the kernel's, evaluated per point.
+    """
     t0 = time.perf_counter()
     model = load_model(config.model_path)
     tr = Transcription(config.scheme, config.intervals)
     lay = layout(model)
     nq, nm, na = lay.n_q, lay.n_m, lay.n_act
     n_x, n_u, n = 2 * nq + nm, nm + na + nq, tr.n_points
+    n_z = n_x + n_u
     tracked = tracked_names(model)
     n_track = len(tracked)
     state_names = (
@@ -335,85 +408,68 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     x_lo, x_hi, u_lo, u_hi = _bounds(model)
     xs, us = _scales(model)
     tx = model.coordinate_index("pelvis_tx")
+    kernel, (psi_fn, jac_fn, vjp_fn, hess_fn), compiled = _kernel(
+        config.model_path, config.metabolic_model
+    )
+    n_psi = kernel.n_psi
+    free_speed = config.speed_mode == "free"
+    n_head = 2 if free_speed else 1
+    n_w = n_head + n_z * n
+    n_crit = len(criteria.CRITERIA)
+    n_p = n_crit + 1 + 2 * n_track * n
 
-    duration = ca.MX.sym("T")
-    head = [duration]
-    p_w = ca.MX.sym("weights", len(criteria.CRITERIA))
-    p_speed = ca.MX.sym("speed")
-    p_mean = ca.MX.sym("target_mean", n_track, n)
-    p_tw = ca.MX.sym("target_weight", n_track, n)
-    if config.speed_mode == "free":
-        speed = ca.MX.sym("v")
-        head.append(speed)
-    else:
-        speed = p_speed
-    xt = ca.MX.sym("X", n_x, n)
-    ut = ca.MX.sym("U", n_u, n)
-    x = xt * ca.repmat(ca.DM(xs), 1, n)
-    u = ut * ca.repmat(ca.DM(us), 1, n)
-    q, qdot, a = x[:nq, :], x[nq : 2 * nq, :], x[2 * nq :, :]
-    e, tau, qddot = u[:nm, :], u[nm : nm + na, :], u[nm + na :, :]
+    # --- the NLP in terms of w, p and ψ (SX) -------------------------------------
+    w = ca.SX.sym("w", n_w)
+    p = ca.SX.sym("p", n_p)
+    psi = ca.SX.sym("psi", n_psi, n)
+    duration = w[0]
+    speed = w[1] if free_speed else p[n_crit]
+    p_w = p[:n_crit]
+    xt = ca.reshape(w[n_head : n_head + n_x * n], n_x, n)
+    ut = ca.reshape(w[n_head + n_x * n :], n_u, n)
+    e = ut[:nm, :] * ca.repmat(ca.DM(us[:nm]), 1, n)
 
-    node = node_function(model, config.metabolic_model)
-    out = node.map(n)(q=q, qdot=qdot, qddot=qddot, a=a, e=e, tau_act=tau)
+    def part(name: str) -> ca.SX:
+        return psi[kernel.offset(name), :]
 
     blocks: list[Block] = []
-    g: list[ca.MX] = []
+    g: list[ca.SX] = []
     lbg: list[np.ndarray] = []
     ubg: list[np.ndarray] = []
-    offset = 0
 
     def add(
         name: str,
         rows: tuple[str, ...],
-        expr: ca.MX,
+        expr: ca.SX,
         lo: float | np.ndarray,
         hi: float | np.ndarray,
     ) -> None:
-        nonlocal offset
         cols = expr.size2()
-        blocks.append(Block(name, rows, cols, offset))
-        offset += len(rows) * cols
+        start = sum(b.size for b in blocks)
+        blocks.append(Block(name, rows, cols, start))
         g.append(ca.vec(expr))
-        size = len(rows) * cols
-        lbg.append(
-            np.broadcast_to(
-                np.asarray(lo, float).reshape(-1, 1) if np.ndim(lo) else lo, (len(rows), cols)
-            ).ravel(order="F")
-        )
-        ubg.append(
-            np.broadcast_to(
-                np.asarray(hi, float).reshape(-1, 1) if np.ndim(hi) else hi, (len(rows), cols)
-            ).ravel(order="F")
-        )
-        assert lbg[-1].size == size
+        for bound, out in ((lo, lbg), (hi, ubg)):
+            column = np.asarray(bound, float).reshape(-1, 1) if np.ndim(bound) else bound
+            out.append(np.broadcast_to(column, (len(rows), cols)).ravel(order="F"))
 
-    # Collocation defects, scaled by the states' scales.
-    xdot = ca.vertcat(qdot, qddot, out["adot"])
-    defects = tr.defects(x, xdot, duration)
-    add("defect", state_names, defects / ca.repmat(ca.DM(xs), 1, defects.size2()), 0.0, 0.0)
-
+    # Collocation defects in the states' scales (ψ holds T·ẋ / scale).
+    add("defect", state_names, tr.defects(xt, part("t_xdot"), 1.0), 0.0, 0.0)
     # Implicit skeleton dynamics: translational rows in body weights, rotational in 100 N·m.
-    weight = model.mass * abs(model.gravity[1])
-    res_scale = np.array(
-        [weight if c.kind == "translational" else 100.0 for c in model.coordinates]
-    )
     add(
         "dynamics",
         tuple(f"residual:{c}" for c in model.coordinate_names),
-        out["residual"] / ca.repmat(ca.DM(res_scale), 1, n),
+        part("residual"),
         0.0,
         0.0,
     )
-
     # Half-cycle symmetry with forward translation.
     px, pu = mirror_matrices(model)
-    shift = ca.MX.zeros(n_x)
-    shift[tx] = speed * duration
+    shift = ca.SX.zeros(n_x)
+    shift[tx] = speed * duration / xs[tx]
     add(
         "periodic_states",
         state_names,
-        (x[:, -1] - ca.mtimes(ca.DM(px), x[:, 0]) - shift) / ca.DM(xs),
+        xt[:, -1] - ca.mtimes(ca.DM(px), xt[:, 0]) - shift,
         0.0,
         0.0,
     )
@@ -424,62 +480,113 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     add(
         "periodic_controls",
         control_names[:nc],
-        (u[:nc, -1] - ca.mtimes(ca.DM(pu[:nc, :nc]), u[:nc, 0])) / ca.DM(us[:nc]),
+        ut[:nc, -1] - ca.mtimes(ca.DM(pu[:nc, :nc]), ut[:nc, 0]),
         0.0,
         0.0,
     )
-
     # Spheres may not sink beyond the contact model's reach.
     add(
         "penetration",
         tuple(f"gap:{c.name}" for c in model.contacts),
-        out["sphere_gap"],
+        part("gap"),
         -MAX_PENETRATION_M,
         np.inf,
     )
 
-    # Criteria.
-    grf_bw = out["grf"] / weight
-    tracked_vec = ca.vertcat(grf_bw, q, e)
-    effort = tau / ca.repmat(ca.DM(u_hi[nm : nm + na]), 1, n) if na else ca.MX.zeros(1, n)
-    rows = criteria.integrands(out, a, effort, tracked_vec, p_mean, p_tw, model.mass)
-    distance = speed * duration
-    values = criteria.criterion_values(rows, tr.quadrature, duration, distance)
-    reg_row = ca.sum1(e**2) + ca.sum1((qddot / 100.0) ** 2) + ca.sum1(effort**2)
+    quad = ca.DM(tr.quadrature)
+    values = ca.mtimes(part("criteria"), quad)
     # Excitation changes between consecutive points: without them the trapezoidal scheme
     # lets excitations alternate from point to point (seen in vasti and glut_max) at no cost.
-    chatter = ca.sum2(ca.sum1((e[:, 1:] - e[:, :-1]) ** 2)) * (tr.intervals / (n - 1))
-    reg = criteria.REGULARISATION_WEIGHT * (
-        criteria.integral(reg_row, tr.quadrature, duration) / duration + chatter
-    )
+    chatter = ca.sumsqr(e[:, 1:] - e[:, :-1]) * (tr.intervals / (n - 1))
+    reg = criteria.REGULARISATION_WEIGHT * (ca.mtimes(part("regularisation"), quad) + chatter)
     # IPOPT sees the weighted sum divided by its typical size, so that its tolerances mean
     # the same for any weights; the optimum is unchanged (the division is by a constant
     # of the parameters) and the reported objective is multiplied back.
     size = criteria.typical_size(p_w)
-    objective = sum(p_w[i] * values[k] for i, k in enumerate(criteria.CRITERIA)) / size + reg
-
-    wvec = ca.vertcat(*head, ca.vec(xt), ca.vec(ut))
-    pvec = ca.vertcat(p_w, p_speed, ca.vec(p_mean), ca.vec(p_tw))
+    f = ca.dot(p_w, values) / size + reg
     gvec = ca.vertcat(*g)
-    # Expand the whole NLP to SX once: every solver built from it shares the expansion.
-    nlp_fn = ca.Function("nlp", [wvec, pvec], [objective, gvec]).expand()
-    terms = ca.Function(
-        "terms",
-        [wvec, pvec],
-        [ca.vertcat(*(values[k] for k in criteria.CRITERIA), reg, size)],
-        ["w", "p"],
-        ["terms"],
-    ).expand()
-    w_sx = ca.SX.sym("w", wvec.size1())
-    p_sx = ca.SX.sym("p", pvec.size1())
-    f_sx, g_sx = nlp_fn(w_sx, p_sx)
+    terms_vec = ca.vertcat(values, reg, size)
 
-    lbx_head = [DURATION_BOUNDS_S[0]] + (
-        [SPEED_BOUNDS_M_S[0]] if config.speed_mode == "free" else []
+    # --- derivatives: the NLP's own, plus the kernel's per point ------------------
+    psi_v = ca.vec(psi)
+    c_of_p = ca.jacobian(f, psi_v)
+    a_mat = ca.jacobian(gvec, psi_v)
+    _constant(c_of_p, w, psi, what="∂f/∂ψ depends on the variables")
+    _constant(a_mat, w, p, psi, what="∂g/∂ψ is not constant")
+    a_dm = ca.evalf(a_mat)
+    lam_f = ca.SX.sym("lam_f")
+    lam_g = ca.SX.sym("lam_g", gvec.size1())
+    grad_w = ca.gradient(f, w)
+    jac_w = ca.jacobian(gvec, w)
+    hess_w = ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, gvec), w)[0])
+    for expr, what in ((grad_w, "∂f/∂w"), (jac_w, "∂g/∂w"), (hess_w, "∇²_ww L")):
+        _constant(expr, psi, what=f"{what} depends on ψ")
+    outer = ca.Function(
+        "gait_outer",
+        [w, p, psi],
+        [f, gvec, terms_vec, ca.reshape(c_of_p, n_psi, n), grad_w, jac_w],
+        ["w", "p", "psi"],
+        ["f", "g", "terms", "c", "grad_w", "jac_w"],
     )
-    ubx_head = [DURATION_BOUNDS_S[1]] + (
-        [SPEED_BOUNDS_M_S[1]] if config.speed_mode == "free" else []
+    outer_hess = ca.Function(
+        "gait_outer_hess", [w, p, lam_f, lam_g], [hess_w], ["w", "p", "lam_f", "lam_g"], ["hess"]
     )
+
+    # Where each kernel input (z, T, v) of point k sits in w (−1: a parameter).
+    zs_index = np.empty((n, n_z + 2), int)
+    k = np.arange(n)[:, None]
+    zs_index[:, :n_x] = n_head + k * n_x + np.arange(n_x)
+    zs_index[:, n_x:n_z] = n_head + n_x * n + k * n_u + np.arange(n_u)
+    zs_index[:, n_z] = 0
+    zs_index[:, n_z + 1] = 1 if free_speed else -1
+    psi_index = k * n_psi + np.arange(n_psi)
+    zero = np.zeros((n, 1), int)
+    grad_pattern = _assembly(ca.Sparsity.dense(n_z + 2, 1), zs_index, zero, (n_w, 1))
+    jac_pattern = _assembly(jac_fn.sparsity_out(0), psi_index, zs_index, (n_psi * n, n_w))
+    hess_pattern = _assembly(hess_fn.sparsity_out(0), zs_index, zs_index, (n_w, n_w), True)
+
+    w_mx = ca.MX.sym("x", n_w)
+    p_mx = ca.MX.sym("p", n_p)
+    lf_mx = ca.MX.sym("lam_f")
+    lg_mx = ca.MX.sym("lam_g", gvec.size1())
+    z_mx = ca.vertcat(
+        ca.reshape(w_mx[n_head : n_head + n_x * n], n_x, n),
+        ca.reshape(w_mx[n_head + n_x * n :], n_u, n),
+    )
+    s_mx = ca.repmat(ca.vertcat(w_mx[0], w_mx[1] if free_speed else p_mx[n_crit]), 1, n)
+    pk_mx = ca.vertcat(
+        ca.reshape(p_mx[n_crit + 1 : n_crit + 1 + n_track * n], n_track, n),
+        ca.reshape(p_mx[n_crit + 1 + n_track * n :], n_track, n),
+    )
+    args = (z_mx, s_mx, pk_mx)
+    psi_mx = psi_fn.map(n)(*args)
+    o = outer(w=w_mx, p=p_mx, psi=psi_mx)
+    grad = o["grad_w"] + ca.densify(_assembled(vjp_fn.map(n)(*args, o["c"]), grad_pattern))
+    jac = o["jac_w"] + ca.mtimes(ca.DM(a_dm), _assembled(jac_fn.map(n)(*args), jac_pattern))
+    mu = lf_mx * o["c"] + ca.reshape(ca.mtimes(ca.DM(a_dm).T, lg_mx), n_psi, n)
+    hess = outer_hess(w_mx, p_mx, lf_mx, lg_mx) + _assembled(
+        hess_fn.map(n)(*args, mu), hess_pattern
+    )
+    xp = (w_mx, p_mx)
+    # IPOPT's interface also builds the Lagrangian's gradient by CasADi's own AD of the
+    # NLP given to it (never evaluated in a solve): that NLP uses the differentiable
+    # (uncompiled) kernel.
+    plain = outer(w=w_mx, p=p_mx, psi=kernel.psi.map(n)(*args))
+    derivatives = {
+        "grad_f": ca.Function("nlp_grad_f", [*xp], [o["f"], grad], ["x", "p"], ["f", "grad_f_x"]),
+        "jac_g": ca.Function("nlp_jac_g", [*xp], [o["g"], jac], ["x", "p"], ["g", "jac_g_x"]),
+        "hess_lag": ca.Function(
+            "nlp_hess_l",
+            [*xp, lf_mx, lg_mx],
+            [hess],
+            ["x", "p", "lam_f", "lam_g"],
+            ["triu_hess_gamma_x_x"],
+        ),
+    }
+    terms = ca.Function("terms", [*xp], [o["terms"]], ["w", "p"], ["terms"])
+
+    lbx_head = [DURATION_BOUNDS_S[0]] + ([SPEED_BOUNDS_M_S[0]] if free_speed else [])
+    ubx_head = [DURATION_BOUNDS_S[1]] + ([SPEED_BOUNDS_M_S[1]] if free_speed else [])
     x_lo_s = np.tile(x_lo / xs, (n, 1)).T.copy()
     x_hi_s = np.tile(x_hi / xs, (n, 1)).T.copy()
     # The half cycle starts at pelvis_tx = 0.
@@ -507,9 +614,11 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
         lbg=np.concatenate(lbg),
         ubg=np.concatenate(ubg),
         blocks=tuple(blocks),
-        node=node,
+        node=node_function(model, config.metabolic_model),
         terms=terms,
-        nlp={"x": w_sx, "p": p_sx, "f": f_sx, "g": g_sx},
+        nlp={"x": w_mx, "p": p_mx, "f": plain["f"], "g": plain["g"]},
+        derivatives=derivatives,
+        compiled=compiled,
         build_time_s=time.perf_counter() - t0,
     )
 

@@ -22,14 +22,31 @@ from tuner.evaluation import (
 from tuner.normative import NormativeSet, load_normative
 
 COORDS = (
-    "pelvis_tilt", "pelvis_tx", "pelvis_ty", "hip_flexion_l", "hip_flexion_r",
-    "knee_angle_l", "knee_angle_r", "ankle_angle_l", "ankle_angle_r", "lumbar",
+    "pelvis_tilt",
+    "pelvis_tx",
+    "pelvis_ty",
+    "hip_flexion_l",
+    "hip_flexion_r",
+    "knee_angle_l",
+    "knee_angle_r",
+    "ankle_angle_l",
+    "ankle_angle_r",
+    "lumbar",
 )
 MUSCLES = tuple(
     f"{m}{side}"
     for side in ("_r", "_l")
-    for m in ("hamstrings", "bifemsh", "glut_max", "iliopsoas", "rect_fem", "vasti",
-              "gastroc", "soleus", "tib_ant")
+    for m in (
+        "hamstrings",
+        "bifemsh",
+        "glut_max",
+        "iliopsoas",
+        "rect_fem",
+        "vasti",
+        "gastroc",
+        "soleus",
+        "tib_ant",
+    )
 )
 MASS = 62.0
 G = STANDARD_GRAVITY
@@ -116,8 +133,14 @@ def test_angle_signs_and_units_on_a_known_pose() -> None:
     q[:, _index("pelvis_tilt")] = math.radians(5.0)  # front of the pelvis up: posterior
     grf = np.tile([-60.0, 620.0], (3, 1))  # braking, upward
     cycle = _cycle(3, coordinates=q, grf_right=grf)
-    names = ("hip_flexion", "knee_flexion", "ankle_dorsiflexion", "pelvis_tilt_anterior",
-             "grf_vertical", "grf_anterior_posterior")
+    names = (
+        "hip_flexion",
+        "knee_flexion",
+        "ankle_dorsiflexion",
+        "pelvis_tilt_anterior",
+        "grf_vertical",
+        "grf_anterior_posterior",
+    )
     got = model_signals(cycle, names)[0]
     want = [30.0, 40.0, 10.0, -5.0, 620.0 / (MASS * G), -60.0 / (MASS * G)]
     assert got == pytest.approx(want, rel=1e-12)
@@ -182,8 +205,7 @@ def test_moment_sign_holding_the_foot_up() -> None:
     # Leg hanging, foot horizontal with its COM in front of the ankle: the dorsiflexors
     # hold it, i.e. a negative plantarflexor moment.
     got = _moments(0.0, 0.0, 0.0)
-    assert got["ankle_plantarflexion_moment"] == pytest.approx(-G * M_FOOT * 0.10 / MASS,
-                                                               rel=1e-6)
+    assert got["ankle_plantarflexion_moment"] == pytest.approx(-G * M_FOOT * 0.10 / MASS, rel=1e-6)
 
 
 def test_power_generated_when_moment_and_motion_agree() -> None:
@@ -205,8 +227,9 @@ def _periodic(ns: NormativeSet, variable: str, phase: np.ndarray) -> np.ndarray:
     return np.asarray(np.interp(phase % 100.0, ns.grid, ns.mean[ns.index(variable)]))
 
 
-def _half_cycle_from_norm(ns: NormativeSet, start: float, shift: float = 0.0,
-                          n: int = 51, stride_s: float = 1.1) -> GaitCycle:
+def _half_cycle_from_norm(
+    ns: NormativeSet, start: float, shift: float = 0.0, n: int = 51, stride_s: float = 1.1
+) -> GaitCycle:
     """Half cycle whose right leg follows the norm from ``start`` % and the left leg is
     50 % ahead; joint angles (not GRF) additionally delayed by ``shift`` %."""
     t = np.linspace(0.0, stride_s / 2, n)
@@ -223,27 +246,47 @@ def _half_cycle_from_norm(ns: NormativeSet, start: float, shift: float = 0.0,
         tau[:, _index("hip_flexion" + side)] = -MASS * _periodic(ns, "hip_extension_moment", ph)
         tau[:, _index("knee_angle" + side)] = MASS * _periodic(ns, "knee_extension_moment", ph)
         tau[:, _index("ankle_angle" + side)] = -MASS * _periodic(
-            ns, "ankle_plantarflexion_moment", ph)
-        grf[side] = MASS * G * np.stack(
-            [_periodic(ns, "grf_anterior_posterior", ph), _periodic(ns, "grf_vertical", ph)],
-            axis=1,
+            ns, "ankle_plantarflexion_moment", ph
         )
-        for muscle, variable in (("hamstrings", "medial_hamstrings"),
-                                 ("vasti", "vastus_lateralis"),
-                                 ("glut_max", "gluteus_maximus"),
-                                 ("rect_fem", "rectus_femoris"),
-                                 ("gastroc", "gastrocnemius_medialis"),
-                                 ("soleus", "soleus"), ("tib_ant", "tibialis_anterior")):
+        grf[side] = (
+            MASS
+            * G
+            * np.stack(
+                [_periodic(ns, "grf_anterior_posterior", ph), _periodic(ns, "grf_vertical", ph)],
+                axis=1,
+            )
+        )
+        for muscle, variable in (
+            ("hamstrings", "medial_hamstrings"),
+            ("vasti", "vastus_lateralis"),
+            ("glut_max", "gluteus_maximus"),
+            ("rect_fem", "rectus_femoris"),
+            ("gastroc", "gastrocnemius_medialis"),
+            ("soleus", "soleus"),
+            ("tib_ant", "tibialis_anterior"),
+        ):
             exc[:, MUSCLES.index(muscle + side)] = 0.4 * _periodic(ns, variable, ph)
     # Pelvis tilt of a symmetric gait has half the stride as its period.
-    pelvis = 0.5 * (_periodic(ns, "pelvis_tilt_anterior", phase)
-                    + _periodic(ns, "pelvis_tilt_anterior", phase + 50.0))
+    pelvis = 0.5 * (
+        _periodic(ns, "pelvis_tilt_anterior", phase)
+        + _periodic(ns, "pelvis_tilt_anterior", phase + 50.0)
+    )
     q[:, _index("pelvis_tilt")] = -np.radians(pelvis)
     q[:, _index("pelvis_tx")] = 1.25 * t
     q[:, _index("pelvis_ty")] = 0.95
     qd = np.asarray(np.gradient(q, t, axis=0))
-    return _cycle(n, time=t, coordinates=q, speeds=qd, joint_moments=tau, excitations=exc,
-                  grf_right=grf["_r"], grf_left=grf["_l"], half_cycle=True, speed_m_s=1.25)
+    return _cycle(
+        n,
+        time=t,
+        coordinates=q,
+        speeds=qd,
+        joint_moments=tau,
+        excitations=exc,
+        grf_right=grf["_r"],
+        grf_left=grf["_l"],
+        half_cycle=True,
+        speed_m_s=1.25,
+    )
 
 
 def test_assemble_full_cycle_swaps_legs_and_advances() -> None:
@@ -256,12 +299,15 @@ def test_assemble_full_cycle_swaps_legs_and_advances() -> None:
     k = n - 1  # first sample of the second half
     for name in COORDS:
         j, jm = COORDS.index(name), COORDS.index(mirror_name(name))
-        want = half.coordinates[:, jm] + (half.coordinates[-1, j] - half.coordinates[0, j]
-                                          if name == "pelvis_tx" else 0.0)
+        want = half.coordinates[:, jm] + (
+            half.coordinates[-1, j] - half.coordinates[0, j] if name == "pelvis_tx" else 0.0
+        )
         assert np.allclose(full.coordinates[k:, j], want), name
     assert np.array_equal(full.grf_right[k:], half.grf_left)
-    assert np.array_equal(full.excitations[k:, MUSCLES.index("soleus_r")],
-                          half.excitations[:, MUSCLES.index("soleus_l")])
+    assert np.array_equal(
+        full.excitations[k:, MUSCLES.index("soleus_r")],
+        half.excitations[:, MUSCLES.index("soleus_l")],
+    )
     assert full.coordinates[-1, 1] - full.coordinates[0, 1] == pytest.approx(1.25 * 1.1)
     with pytest.raises(ValueError, match="needs a half cycle"):
         assemble_full_cycle(full)
@@ -272,9 +318,16 @@ def test_round_trip_of_the_normative_data() -> None:
     mapping: the conventions must give the normative curves back."""
     ns = load_normative()
     metrics = evaluate(_half_cycle_from_norm(ns, start=30.0), ns)
-    for variable in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion", "grf_vertical",
-                     "grf_anterior_posterior", "hip_extension_moment",
-                     "knee_extension_moment", "ankle_plantarflexion_moment"):
+    for variable in (
+        "hip_flexion",
+        "knee_flexion",
+        "ankle_dorsiflexion",
+        "grf_vertical",
+        "grf_anterior_posterior",
+        "hip_extension_moment",
+        "knee_extension_moment",
+        "ankle_plantarflexion_moment",
+    ):
         score = metrics.variable(variable)
         assert score.r2 > 0.995, variable
         assert score.r2_cod > 0.99, variable
@@ -326,8 +379,10 @@ def test_missing_muscle_named() -> None:
     half = _half_cycle_from_norm(ns, start=0.0)
     keep = [i for i, m in enumerate(MUSCLES) if not m.startswith("soleus")]
     from dataclasses import replace
-    bad = replace(half, excitations=half.excitations[:, keep],
-                  muscle_names=tuple(MUSCLES[i] for i in keep))
+
+    bad = replace(
+        half, excitations=half.excitations[:, keep], muscle_names=tuple(MUSCLES[i] for i in keep)
+    )
     with pytest.raises(ValueError, match="no muscle 'soleus_r'"):
         evaluate(bad, ns)
 
@@ -357,8 +412,15 @@ def test_save_load_lossless(tmp_path: Path) -> None:
     path = save(half, tmp_path / "cycle")
     assert path.suffix == ".npz"
     back = load(path)
-    for name in ("time", "coordinates", "speeds", "grf_right", "grf_left", "joint_moments",
-                 "excitations"):
+    for name in (
+        "time",
+        "coordinates",
+        "speeds",
+        "grf_right",
+        "grf_left",
+        "joint_moments",
+        "excitations",
+    ):
         assert np.array_equal(getattr(back, name), getattr(half, name)), name
     assert back.coordinate_names == half.coordinate_names
     assert back.muscle_names == half.muscle_names
@@ -378,8 +440,9 @@ def test_cli_evaluate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
     flat = json.loads(capsys.readouterr().out)
     assert flat["r2/angles/hip_flexion"] > 0.99
     plot = tmp_path / "fig.png"
-    assert main(["evaluate", str(path), "--normative", "schwartz2008_free",
-                 "--plot", str(plot)]) == 0
+    assert (
+        main(["evaluate", str(path), "--normative", "schwartz2008_free", "--plot", str(plot)]) == 0
+    )
     out = capsys.readouterr().out
     assert "knee_flexion" in out and "overall" in out
     assert plot.stat().st_size > 10_000

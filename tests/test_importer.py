@@ -16,10 +16,34 @@ from tuner.cli import main
 pytestmark = pytest.mark.opensim
 
 
+def _same(fresh: object, committed: object, where: str = "") -> list[str]:
+    """Paths where two JSON trees differ: exactly, except floats to 1e-9 relative (the
+    path fits are least squares, whose last digits depend on the LAPACK build)."""
+    if isinstance(committed, dict) and isinstance(fresh, dict):
+        if fresh.keys() != committed.keys():
+            return [f"{where}: keys {sorted(fresh)} != {sorted(committed)}"]
+        return [d for k in committed for d in _same(fresh[k], committed[k], f"{where}/{k}")]
+    if isinstance(committed, list) and isinstance(fresh, list):
+        if len(fresh) != len(committed):
+            return [f"{where}: {len(fresh)} items != {len(committed)}"]
+        return [
+            d
+            for i, (a, b) in enumerate(zip(fresh, committed, strict=True))
+            for d in _same(a, b, f"{where}[{i}]")
+        ]
+    if isinstance(committed, float) and isinstance(fresh, float):
+        ok = fresh == pytest.approx(committed, rel=1e-9, abs=1e-15)
+        return [] if ok else [f"{where}: {fresh!r} != {committed!r}"]
+    return [] if fresh == committed else [f"{where}: {fresh!r} != {committed!r}"]
+
+
 def test_import_reproduces_the_committed_model() -> None:
     fresh = json.loads(json.dumps(model_to_dict(import_model(DEFAULT_OSIM_PATH))))
     committed = json.loads(DEFAULT_MODEL_PATH.read_text())
-    assert fresh == committed
+    assert _same(fresh, committed) == []
+    # The comparison is not vacuous: a changed coefficient is found.
+    committed["muscles"][0]["path"]["coefficients"][1] *= 1 + 1e-6
+    assert len(_same(fresh, committed)) == 1
 
 
 def test_imported_model_facts() -> None:

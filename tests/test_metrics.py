@@ -48,7 +48,10 @@ def test_shape_mismatch_rejected() -> None:
 
 def _curves(values: np.ndarray, names: tuple[str, ...], grid: np.ndarray) -> PredictedCurves:
     return PredictedCurves(
-        variables=names, grid=grid, values=values, heel_strike_time_s=0.0,
+        variables=names,
+        grid=grid,
+        values=values,
+        heel_strike_time_s=0.0,
         pelvis_tilt_offset_deg=0.0,
     )
 
@@ -65,8 +68,7 @@ def test_normative_mean_against_itself() -> None:
             assert v.rmse_sd is None
         else:
             assert v.rmse_sd == pytest.approx(0.0, abs=1e-12), v.variable
-    assert [c.category for c in categories] == ["grf", "angles", "moments", "powers",
-                                                "excitations"]
+    assert [c.category for c in categories] == ["grf", "angles", "moments", "powers", "excitations"]
     assert r2_all == pytest.approx(1.0) and cod_all == pytest.approx(1.0)
     assert rmse_all == pytest.approx(0.0, abs=1e-12)
 

@@ -22,8 +22,9 @@ from tuner.normative import (
 # knee at y = −0.39690724592144699 in femur, ankle at y = −0.41569482537490499 in tibia,
 # calcaneus at y = −0.038339127654237401 in talus, heel sphere centre at
 # y = +0.010435842527310599 in calcaneus, radius 0.035.
-LEG_LENGTH_M = 0.39690724592144699 + 0.41569482537490499 + 0.038339127654237401 \
-    - 0.010435842527310599 + 0.035
+LEG_LENGTH_M = (
+    0.39690724592144699 + 0.41569482537490499 + 0.038339127654237401 - 0.010435842527310599 + 0.035
+)
 DIMENSIONLESS = {
     "schwartz2008_very_slow": 0.17,
     "schwartz2008_slow": 0.29,
@@ -65,9 +66,15 @@ def test_recommended_variables() -> None:
     ns = load_normative()
     assert ns.name == "recommended"
     assert set(ns.variables_in("excitations")) == {
-        "gluteus_maximus", "rectus_femoris", "medial_hamstrings",
-        "lateral_hamstrings_biceps_femoris", "vastus_medialis", "vastus_lateralis",
-        "gastrocnemius_medialis", "soleus", "tibialis_anterior",
+        "gluteus_maximus",
+        "rectus_femoris",
+        "medial_hamstrings",
+        "lateral_hamstrings_biceps_femoris",
+        "vastus_medialis",
+        "vastus_lateralis",
+        "gastrocnemius_medialis",
+        "soleus",
+        "tibialis_anterior",
     }
     assert len(ns.variables) == 21
     assert any("Santuz" in n and "isci.2019.100796" in n for n in ns.notes)
@@ -104,8 +111,13 @@ def test_speed_groups_are_ordered() -> None:
 HEADER = "source,variable,category,percent_gait_cycle,mean,sd,unit\n"
 
 
-def _rows(variable: str = "knee_flexion", category: str = "angles", unit: str = "deg",
-          grid: list[float] | None = None, sd: float = 2.0) -> list[str]:
+def _rows(
+    variable: str = "knee_flexion",
+    category: str = "angles",
+    unit: str = "deg",
+    grid: list[float] | None = None,
+    sd: float = 2.0,
+) -> list[str]:
     grid = grid if grid is not None else [0.0, 25.0, 50.0, 75.0, 100.0]
     return [f"me,{variable},{category},{p:g},{10 + p / 10:g},{sd:g},{unit}\n" for p in grid]
 
@@ -138,8 +150,11 @@ def test_user_file_without_speed(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("lines", "header", "message"),
     [
-        (_rows(), "source,variable,category,percent_gait_cycle,mean,unit\n",
-         r"line 2: missing column\(s\) sd"),
+        (
+            _rows(),
+            "source,variable,category,percent_gait_cycle,mean,unit\n",
+            r"line 2: missing column\(s\) sd",
+        ),
         (_rows("knee_varus"), HEADER, r"line 3: unknown variable 'knee_varus'"),
         (_rows(unit="rad"), HEADER, r"line 3: unit 'rad' is not valid for angles"),
         (_rows(category="moments"), HEADER, r"line 3: category 'moments' for knee_flexion"),
@@ -149,8 +164,11 @@ def test_user_file_without_speed(tmp_path: Path) -> None:
         (_rows(sd=0.0), HEADER, r"line 3: sd 0 of knee_flexion must be > 0"),
         (_rows(sd=-1.0), HEADER, r"line 3: sd -1 of knee_flexion must be > 0"),
         (["me,knee_flexion,angles,0,abc,1,deg\n"], HEADER, r"line 3: mean 'abc' is not a number"),
-        (_rows() + _rows("hip_flexion", grid=[0.0, 50.0, 100.0]), HEADER,
-         r"line 8: hip_flexion is on a different grid"),
+        (
+            _rows() + _rows("hip_flexion", grid=[0.0, 50.0, 100.0]),
+            HEADER,
+            r"line 8: hip_flexion is on a different grid",
+        ),
     ],
 )
 def test_malformed_user_files_rejected(

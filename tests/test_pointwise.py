@@ -1,0 +1,114 @@
+"""The NLP's derivatives assembled from the per-point kernel equal CasADi's own AD of the
+whole NLP; the compiled kernel equals the uncompiled one; the cache is reused."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from solver import codegen, criteria
+from solver import guess as guesses
+from solver.problem import ProblemConfig, _assembly, _kernel, get_problem
+
+
+@pytest.mark.parametrize("scheme", ["trapezoidal", "hermite_simpson"])
+@pytest.mark.parametrize("speed_mode", ["imposed", "free"])
+def test_assembled_derivatives_equal_whole_nlp_ad(scheme: str, speed_mode: str) -> None:
+    problem = get_problem(ProblemConfig(intervals=4, scheme=scheme, speed_mode=speed_mode))
+    assert problem.compiled, "a C compiler is expected on the test machines"
+    nlp = problem.nlp
+    x, p = nlp["x"], nlp["p"]
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", nlp["g"].numel())
+    lagrangian = lam_f * nlp["f"] + ca.dot(lam_g, nlp["g"])
+    oracle = ca.Function(
+        "oracle",
+        [x, p, lam_f, lam_g],
+        [ca.gradient(nlp["f"], x), ca.jacobian(nlp["g"], x), ca.triu(ca.hessian(lagrangian, x)[0])],
+    )
+    rng = np.random.default_rng(0)
+    w0 = problem.pack(guesses.from_reference(problem, 1.2))
+    w0 = w0 * (1 + 0.05 * rng.standard_normal(w0.size))
+    weights = dict(
+        zip(criteria.CRITERIA, rng.uniform(0.1, 2.0, len(criteria.CRITERIA)), strict=True)
+    )
+    shape = (problem.n_track, problem.n_points)
+    pv = problem.parameters(weights, 1.3, rng.standard_normal(shape), rng.uniform(0, 1, shape))
+    lf, lg = 0.7, rng.standard_normal(nlp["g"].numel())
+
+    grad, jac, hess = (ca.DM(v) for v in oracle(w0, pv, lf, lg))
+    d = problem.derivatives
+    ours = (
+        ca.DM(d["grad_f"](w0, pv)[1]),
+        ca.DM(d["jac_g"](w0, pv)[1]),
+        ca.DM(d["hess_lag"](w0, pv, lf, lg)),
+    )
+    for name, ref, got in zip(
+        ("gradient", "Jacobian", "Hessian"), (grad, jac, hess), ours, strict=True
+    ):
+        ref_a, got_a = ca.densify(ref).full(), ca.densify(got).full()
+        scale = max(1.0, np.abs(ref_a).max())
+        assert np.abs(ref_a - got_a).max() <= 1e-12 * scale, name
+        # Nothing outside the structure CasADi finds for the whole NLP.
+        assert np.all(got_a[ca.densify(ca.DM(ref.sparsity(), 1)).full() == 0] == 0)
+    assert jac.nnz() == ours[1].nnz() and hess.nnz() == ours[2].nnz()
+
+
+def test_compiled_kernel_equals_the_virtual_machine() -> None:
+    kernel, compiled, is_compiled = _kernel(None, "bhargava2004")
+    assert is_compiled
+    rng = np.random.default_rng(1)
+    for plain, fast in zip(kernel.functions, compiled, strict=True):
+        args = [rng.uniform(0.1, 1.0, plain.size_in(i)) for i in range(plain.n_in())]
+        np.testing.assert_allclose(
+            ca.densify(fast(*args)).full(), ca.densify(plain(*args)).full(), rtol=1e-12, atol=1e-12
+        )
+
+
+def _square(name: str) -> ca.Function:
+    x = ca.SX.sym("x")
+    return ca.Function(name, [x], [x * x], ["x"], ["y"])
+
+
+def test_compiled_library_is_cached(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("GAITTUNE_CACHE", str(tmp_path))
+    (first,) = codegen.compile_functions((_square("sq_test"),), "sq_test")  # type: ignore[misc]
+    libraries = list(tmp_path.glob("sq_test-*.so"))
+    assert len(libraries) == 1 and float(first(3.0)) == 9.0
+    stamp = libraries[0].stat().st_mtime_ns
+    (again,) = codegen.compile_functions((_square("sq_test"),), "sq_test")  # type: ignore[misc]
+    assert libraries[0].stat().st_mtime_ns == stamp and float(again(-2.0)) == 4.0
+
+
+def test_without_a_compiler_the_kernel_runs_uncompiled(
+    monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setenv("PATH", "/nonexistent")
+    with caplog.at_level(logging.WARNING, logger="gaittune.codegen"):
+        assert codegen.compile_functions((_square("sq_none"),), "sq_none") is None
+    assert "no C compiler" in caplog.text
+
+
+def test_a_failing_compiler_is_an_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    fake = tmp_path / "badcc"
+    fake.write_text("#!/bin/sh\necho 'badcc: cannot compile' >&2\nexit 1\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("CC", str(fake))
+    monkeypatch.setenv("GAITTUNE_CACHE", str(tmp_path / "cache"))
+    with pytest.raises(RuntimeError, match="cannot compile"):
+        codegen.compile_functions((_square("sq_bad"),), "sq_bad")
+
+
+def test_assembly_places_and_sums_blocks() -> None:
+    # Two copies of a 2×2 upper-triangular block [[a, b], [·, c]]; copy k sits at global
+    # rows/cols (0, 1 + k): the shared index 0 sums the two copies' a.
+    block = ca.Sparsity.upper(2)
+    index = np.array([[0, 1], [0, 2]])
+    sp, gather = _assembly(block, index, index, (3, 3), upper=True)
+    nz = np.array([1.0, 2.0, 3.0, 10.0, 20.0, 30.0])  # (a, b, c) of each copy
+    got = ca.densify(ca.DM(sp, ca.mtimes(gather, ca.DM(nz)))).full()
+    np.testing.assert_array_equal(got, [[11.0, 2.0, 20.0], [0.0, 3.0, 0.0], [0.0, 0.0, 30.0]])

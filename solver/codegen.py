@@ -52,6 +52,11 @@ def compile_functions(
 ) -> tuple[ca.Function, ...] | None:
     """The same Functions, compiled and loaded from the disk cache.
 
+    The loaded Functions have finite-difference derivatives only, so that CasADi can
+    *build* derivative graphs through them; the gait problem builds one (IPOPT's
+    interface asks for the Lagrangian's gradient) and never evaluates it, since every
+    derivative it uses is a compiled kernel of its own.
+
     Returns ``None`` (and logs a warning) when no C compiler is available; raises
     ``RuntimeError`` with the compiler's message when compilation fails.
     """
@@ -84,4 +89,4 @@ def compile_functions(
                 raise RuntimeError(f"compiling {name} failed:\n{run.stderr[-2000:]}")
             os.replace(built, library)
         log.info("compiled %s in %.1f s: %s", name, time.perf_counter() - t0, library)
-    return tuple(ca.external(f.name(), str(library)) for f in functions)
+    return tuple(ca.external(f.name(), str(library), {"enable_fd": True}) for f in functions)

@@ -31,10 +31,22 @@ from solver import codegen, criteria
 from solver.model import Model, load_model
 from solver.node import layout, node_function
 from solver.pointwise import PointKernel, point_kernel
-from solver.solution import GaitCycle, GaitSolution, Violation, assemble_full_cycle, mirror_indices
+from solver.solution import (
+    Attempt,
+    GaitCycle,
+    GaitSolution,
+    Violation,
+    assemble_full_cycle,
+    mirror_indices,
+)
 from solver.transcription import Transcription
 
 SPEED_MODES = ("imposed", "free")
+#: IPOPT set-ups of a solve (see :meth:`BuiltProblem.solver`). Adaptive μ is the faster on
+#: average; now and then it stalls where monotone μ gets through (seen: muscle_activity at
+#: 10 intervals from the reference walk, 2000 iterations against 71), so a failed first
+#: attempt is retried once with monotone μ from the same initial point.
+STRATEGIES = ("cold", "warm", "fallback")
 DEFAULT_SPEED_M_S = 1.2
 
 # Bounds and scales of the variables (SI units). Coordinates are bounded by the model's
@@ -64,7 +76,8 @@ class ProblemConfig:
     metabolic_model : key of :data:`solver.metabolics.METABOLIC_MODELS` for ``cot``.
     model_path : model file, ``None`` for the built-in one.
     tolerance : IPOPT ``tol``.
-    max_iterations : IPOPT ``max_iter``.
+    max_iterations : IPOPT ``max_iter`` (per attempt).
+    retry : retry a failed solve once with the ``fallback`` strategy (:data:`STRATEGIES`).
     ipopt_options : further IPOPT options as (name, value) pairs (names without the
         ``ipopt.`` prefix); they override the defaults.
     """
@@ -76,6 +89,7 @@ class ProblemConfig:
     model_path: str | None = None
     tolerance: float = 1e-4
     max_iterations: int = 2000
+    retry: bool = True
     ipopt_options: tuple[tuple[str, str | float | int], ...] = ()
 
     def __post_init__(self) -> None:
@@ -142,9 +156,12 @@ class BuiltProblem:
     terms: ca.Function
     nlp: dict[str, Any]
     derivatives: dict[str, ca.Function]
+    #: The same NLP through the uncompiled kernel, which CasADi's AD can differentiate
+    #: (the oracle of the assembled derivatives in the tests).
+    plain_nlp: ca.Function
     compiled: bool
     build_time_s: float
-    _solvers: dict[bool, ca.Function] = field(default_factory=dict)
+    _solvers: dict[str, ca.Function] = field(default_factory=dict)
 
     @property
     def n_points(self) -> int:
@@ -155,12 +172,16 @@ class BuiltProblem:
         """The node function mapped over the points (built once, used by every solve)."""
         return self.node.map(self.n_points)
 
-    def solver(self, warm: bool) -> ca.Function:
-        """IPOPT on this NLP; the warm-start variant keeps the initial point and multipliers.
+    def solver(self, strategy: str) -> ca.Function:
+        """IPOPT on this NLP with one of :data:`STRATEGIES`: ``cold`` (adaptive μ),
+        ``warm`` (keeps the initial point and multipliers), ``fallback`` (monotone μ, the
+        second attempt after a failure).
 
-        Both variants share the problem's derivative Functions (built once, small).
+        The variants share the problem's derivative Functions (built once, small).
         """
-        if warm not in self._solvers:
+        if strategy not in STRATEGIES:
+            raise ValueError(f"unknown solver strategy {strategy!r}; known: {STRATEGIES}")
+        if strategy not in self._solvers:
             opts: dict[str, Any] = {
                 "ipopt.tol": self.config.tolerance,
                 "ipopt.constr_viol_tol": 1e-6,
@@ -178,8 +199,10 @@ class BuiltProblem:
                 "calc_lam_p": False,
                 **self.derivatives,
             }
+            if strategy == "fallback":
+                opts["ipopt.mu_strategy"] = "monotone"
             opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
-            if warm:
+            if strategy == "warm":
                 opts.update(
                     {
                         "ipopt.warm_start_init_point": "yes",
@@ -188,8 +211,8 @@ class BuiltProblem:
                         "ipopt.mu_init": 1e-4,
                     }
                 )
-            self._solvers[warm] = ca.nlpsol("gait", "ipopt", self.nlp, opts)
-        return self._solvers[warm]
+            self._solvers[strategy] = ca.nlpsol("gait", "ipopt", self.nlp, opts)
+        return self._solvers[strategy]
 
     # --- packing -------------------------------------------------------------------
     def pack(self, guess: Guess) -> np.ndarray:
@@ -568,10 +591,6 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
         hess_fn.map(n)(*args, mu), hess_pattern
     )
     xp = (w_mx, p_mx)
-    # IPOPT's interface also builds the Lagrangian's gradient by CasADi's own AD of the
-    # NLP given to it (never evaluated in a solve): that NLP uses the differentiable
-    # (uncompiled) kernel.
-    plain = outer(w=w_mx, p=p_mx, psi=kernel.psi.map(n)(*args))
     derivatives = {
         "grad_f": ca.Function("nlp_grad_f", [*xp], [o["f"], grad], ["x", "p"], ["f", "grad_f_x"]),
         "jac_g": ca.Function("nlp_jac_g", [*xp], [o["g"], jac], ["x", "p"], ["g", "jac_g_x"]),
@@ -584,6 +603,8 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
         ),
     }
     terms = ca.Function("terms", [*xp], [o["terms"]], ["w", "p"], ["terms"])
+    plain = outer(w=w_mx, p=p_mx, psi=kernel.psi.map(n)(*args))
+    plain_nlp = ca.Function("nlp_plain", [*xp], [plain["f"], plain["g"]], ["x", "p"], ["f", "g"])
 
     lbx_head = [DURATION_BOUNDS_S[0]] + ([SPEED_BOUNDS_M_S[0]] if free_speed else [])
     ubx_head = [DURATION_BOUNDS_S[1]] + ([SPEED_BOUNDS_M_S[1]] if free_speed else [])
@@ -616,8 +637,9 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
         blocks=tuple(blocks),
         node=node_function(model, config.metabolic_model),
         terms=terms,
-        nlp={"x": w_mx, "p": p_mx, "f": plain["f"], "g": plain["g"]},
+        nlp={"x": w_mx, "p": p_mx, "f": o["f"], "g": o["g"]},
         derivatives=derivatives,
+        plain_nlp=plain_nlp,
         compiled=compiled,
         build_time_s=time.perf_counter() - t0,
     )
@@ -717,11 +739,23 @@ def solve(
     }
     if warm:
         args.update(lam_x0=guess.lam_x, lam_g0=guess.lam_g)
-    nlp_solver = problem.solver(warm)
-    t0 = time.perf_counter()
-    result = nlp_solver(**args)
-    wall = time.perf_counter() - t0
-    stats = nlp_solver.stats()
+    strategies = ["warm" if warm else "cold"] + (["fallback"] if problem.config.retry else [])
+    attempts: list[Attempt] = []
+    for strategy in strategies:
+        nlp_solver = problem.solver(strategy)
+        t0 = time.perf_counter()
+        result = nlp_solver(**(args if strategy == "warm" else _cold(args)))
+        stats = nlp_solver.stats()
+        attempts.append(
+            Attempt(
+                strategy,
+                str(stats["return_status"]),
+                int(stats["iter_count"]),
+                time.perf_counter() - t0,
+            )
+        )
+        if stats["success"]:
+            break
     w = np.asarray(result["x"]).ravel()
     g = np.asarray(result["g"]).ravel()
     terms = np.asarray(problem.terms(w, p)).ravel()
@@ -735,9 +769,9 @@ def solve(
         actuator_torques=torques,
         actuator_names=tuple(a.name for a in problem.model.actuators),
         success=success,
-        status=str(stats["return_status"]),
-        iterations=int(stats["iter_count"]),
-        wall_time_s=wall,
+        status=attempts[-1].status,
+        iterations=sum(a.iterations for a in attempts),
+        wall_time_s=sum(a.wall_time_s for a in attempts),
         objective=float(result["f"]) * size,
         criteria=values,
         weights=weights,
@@ -755,7 +789,13 @@ def solve(
         at_bounds=() if success else _at_bounds(problem, w),
         primal_infeasibility=_last(stats, "inf_pr"),
         dual_infeasibility=_last(stats, "inf_du"),
+        attempts=tuple(attempts),
     )
+
+
+def _cold(args: dict[str, Any]) -> dict[str, Any]:
+    """Solver arguments without the initial multipliers."""
+    return {k: v for k, v in args.items() if k not in ("lam_x0", "lam_g0")}
 
 
 def _last(stats: dict[str, Any], key: str) -> float:

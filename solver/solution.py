@@ -295,7 +295,9 @@ def load(path: str | Path) -> GaitCycle:
         )
 
 
-SOLUTION_FORMAT_VERSION = 1
+SOLUTION_FORMAT_VERSION = 2
+#: Versions :func:`load_solution` reads (1 had no ``attempts``).
+READABLE_SOLUTION_FORMATS = (1, 2)
 
 
 @dataclass(frozen=True)
@@ -310,6 +312,23 @@ class Violation:
         return f"{self.constraint} at point {self.point}: {self.amount:.3g}"
 
 
+@dataclass(frozen=True)
+class Attempt:
+    """One IPOPT run of a solve: its strategy (``cold``, ``warm``, ``fallback``), status,
+    iterations and wall time [s]."""
+
+    strategy: str
+    status: str
+    iterations: int
+    wall_time_s: float
+
+    def __str__(self) -> str:
+        return (
+            f"{self.strategy}: {self.status}, {self.iterations} iterations, "
+            f"{self.wall_time_s:.1f} s"
+        )
+
+
 @dataclass(frozen=True, eq=False)
 class GaitSolution:
     """The result of one inner solve (:func:`solver.problem.solve`).
@@ -321,9 +340,10 @@ class GaitSolution:
     actuator_torques : (N, n_act) ideal actuator torques (lumbar) [N·m].
     actuator_names : names of the actuators.
     success : IPOPT converged to its tolerance.
-    status : IPOPT's return status (``Solve_Succeeded``, ``Maximum_Iterations_Exceeded``…).
-    iterations : IPOPT iterations.
-    wall_time_s : wall time of the solve [s] (not counting the build).
+    status : IPOPT's return status (``Solve_Succeeded``, ``Maximum_Iterations_Exceeded``…)
+        of the last attempt.
+    iterations : IPOPT iterations, all attempts.
+    wall_time_s : wall time of the solve [s], all attempts (not counting the build).
     objective : Σ wᵢ Jᵢ + regularisation at the solution.
     criteria : every criterion's unweighted value, by key (see :mod:`solver.criteria`).
     weights : the weights of the solve, by key.
@@ -334,6 +354,7 @@ class GaitSolution:
     violations : the largest constraint violations (empty when within tolerance).
     at_bounds : variables pinned at a bound (name@point and which bound).
     primal_infeasibility, dual_infeasibility : IPOPT's at the last iterate (scaled NLP).
+    attempts : every IPOPT run, in order (a failed first run is retried once).
     """
 
     cycle: GaitCycle
@@ -358,6 +379,7 @@ class GaitSolution:
     at_bounds: tuple[str, ...] = ()
     primal_infeasibility: float = float("nan")
     dual_infeasibility: float = float("nan")
+    attempts: tuple[Attempt, ...] = ()
 
     @property
     def weighted(self) -> dict[str, float]:
@@ -382,6 +404,8 @@ class GaitSolution:
             f"(constraint violation {self.primal_infeasibility:.2g}, dual infeasibility "
             f"{self.dual_infeasibility:.2g})."
         ]
+        if len(self.attempts) > 1:
+            lines.append("Attempts: " + "; ".join(str(a) for a in self.attempts) + ".")
         if not self.violations:
             lines.append(
                 "The last point satisfies the constraints: it is a walk, but not proven "
@@ -420,6 +444,7 @@ class GaitSolution:
             "at_bounds": list(self.at_bounds),
             "primal_infeasibility": self.primal_infeasibility,
             "dual_infeasibility": self.dual_infeasibility,
+            "attempts": [asdict(a) for a in self.attempts],
         }
 
 
@@ -459,9 +484,9 @@ def load_solution(path: str | Path) -> GaitSolution:
         if "solution_json" not in data.files:
             raise ValueError(f"{path} holds a gait cycle, not a solution")
         version = int(data["solution_format_version"])
-        if version != SOLUTION_FORMAT_VERSION:
+        if version not in READABLE_SOLUTION_FORMATS:
             raise ValueError(
-                f"{path}: solution format {version}, expected {SOLUTION_FORMAT_VERSION}"
+                f"{path}: solution format {version}, expected one of {READABLE_SOLUTION_FORMATS}"
             )
         meta = json.loads(str(data["solution_json"]))
         arrays = {
@@ -492,4 +517,5 @@ def load_solution(path: str | Path) -> GaitSolution:
         at_bounds=tuple(meta["at_bounds"]),
         primal_infeasibility=float(meta["primal_infeasibility"]),
         dual_infeasibility=float(meta["dual_infeasibility"]),
+        attempts=tuple(Attempt(**a) for a in meta.get("attempts", [])),
     )

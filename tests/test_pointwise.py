@@ -20,14 +20,15 @@ from solver.problem import ProblemConfig, _assembly, _kernel, get_problem
 def test_assembled_derivatives_equal_whole_nlp_ad(scheme: str, speed_mode: str) -> None:
     problem = get_problem(ProblemConfig(intervals=4, scheme=scheme, speed_mode=speed_mode))
     assert problem.compiled, "a C compiler is expected on the test machines"
-    nlp = problem.nlp
-    x, p = nlp["x"], nlp["p"]
-    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", nlp["g"].numel())
-    lagrangian = lam_f * nlp["f"] + ca.dot(lam_g, nlp["g"])
+    x = ca.MX.sym("x", problem.lbx.size)
+    p = ca.MX.sym("p", problem.plain_nlp.size1_in(1))
+    f, g = problem.plain_nlp(x, p)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
+    lagrangian = lam_f * f + ca.dot(lam_g, g)
     oracle = ca.Function(
         "oracle",
         [x, p, lam_f, lam_g],
-        [ca.gradient(nlp["f"], x), ca.jacobian(nlp["g"], x), ca.triu(ca.hessian(lagrangian, x)[0])],
+        [ca.gradient(f, x), ca.jacobian(g, x), ca.triu(ca.hessian(lagrangian, x)[0])],
     )
     rng = np.random.default_rng(0)
     w0 = problem.pack(guesses.from_reference(problem, 1.2))
@@ -37,7 +38,7 @@ def test_assembled_derivatives_equal_whole_nlp_ad(scheme: str, speed_mode: str) 
     )
     shape = (problem.n_track, problem.n_points)
     pv = problem.parameters(weights, 1.3, rng.standard_normal(shape), rng.uniform(0, 1, shape))
-    lf, lg = 0.7, rng.standard_normal(nlp["g"].numel())
+    lf, lg = 0.7, rng.standard_normal(g.numel())
 
     grad, jac, hess = (ca.DM(v) for v in oracle(w0, pv, lf, lg))
     d = problem.derivatives
@@ -55,6 +56,15 @@ def test_assembled_derivatives_equal_whole_nlp_ad(scheme: str, speed_mode: str) 
         # Nothing outside the structure CasADi finds for the whole NLP.
         assert np.all(got_a[ca.densify(ca.DM(ref.sparsity(), 1)).full() == 0] == 0)
     assert jac.nnz() == ours[1].nnz() and hess.nnz() == ours[2].nnz()
+    # The NLP IPOPT evaluates (compiled kernel) is the plain one.
+    np.testing.assert_allclose(
+        np.asarray(
+            ca.Function("nlp", [problem.nlp["x"], problem.nlp["p"]], [problem.nlp["g"]])(w0, pv)
+        ),
+        np.asarray(problem.plain_nlp(w0, pv)[1]),
+        rtol=1e-12,
+        atol=1e-12,
+    )
 
 
 def test_compiled_kernel_equals_the_virtual_machine() -> None:

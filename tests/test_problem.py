@@ -195,7 +195,10 @@ def test_failed_solve_is_a_result_that_says_why(problem: BuiltProblem) -> None:
     guess = guesses.from_kinematics(capped, kinematic_curves(load_normative()), SPEED)
     sol = solve(capped, {"muscle_activity": 1.0}, guess, SPEED)
     assert not sol.success
-    assert sol.status == "Maximum_Iterations_Exceeded" and sol.iterations == 3
+    assert sol.status == "Maximum_Iterations_Exceeded" and sol.iterations == 6
+    # Retried once with the fallback strategy, each attempt capped; both are reported.
+    assert [(a.strategy, a.iterations) for a in sol.attempts] == [("cold", 3), ("fallback", 3)]
+    assert "Attempts: cold: Maximum_Iterations_Exceeded, 3 iterations" in sol.diagnosis()
     assert sol.violations, "an unconverged point far from the guess violates constraints"
     text = sol.diagnosis()
     assert "Largest constraint violations" in text
@@ -203,3 +206,10 @@ def test_failed_solve_is_a_result_that_says_why(problem: BuiltProblem) -> None:
         v.constraint.startswith(("defect:", "dynamics:", "periodic")) for v in sol.violations
     )
     assert sol.primal_infeasibility > 1e-6
+
+
+def test_no_retry_when_asked(problem: BuiltProblem) -> None:
+    capped = get_problem(ProblemConfig(intervals=MESH, max_iterations=3, retry=False))
+    guess = guesses.from_kinematics(capped, kinematic_curves(load_normative()), SPEED)
+    sol = solve(capped, {"muscle_activity": 1.0}, guess, SPEED)
+    assert [a.strategy for a in sol.attempts] == ["cold"] and sol.iterations == 3

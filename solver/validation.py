@@ -10,6 +10,7 @@ Forward dynamics from the implicit form: the inverse-dynamics residual is linear
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -60,15 +61,38 @@ def forward_dynamics_function(problem: BuiltProblem) -> ca.Function:
     )
 
 
+def _control_interpolation(
+    scheme: str, t: np.ndarray, controls: np.ndarray
+) -> Callable[[float], np.ndarray]:
+    """u(t) between the points as ``scheme`` assumes it (see :func:`validate`)."""
+    if scheme == "trapezoidal":
+        return lambda time: np.array([np.interp(time, t, row) for row in controls])
+    nodes = t[::2]
+
+    def quadratic(time: float) -> np.ndarray:
+        k = min(max(int(np.searchsorted(nodes, time, side="right")) - 1, 0), nodes.size - 2)
+        t0, tm, t1 = t[2 * k], t[2 * k + 1], t[2 * k + 2]
+        basis = np.array(
+            [
+                (time - tm) * (time - t1) / ((t0 - tm) * (t0 - t1)),
+                (time - t0) * (time - t1) / ((tm - t0) * (tm - t1)),
+                (time - t0) * (time - tm) / ((t1 - t0) * (t1 - tm)),
+            ]
+        )
+        return np.asarray(controls[:, 2 * k : 2 * k + 3] @ basis)
+
+    return quadratic
+
+
 def validate(
     problem: BuiltProblem, solution: GaitSolution, rtol: float = 1e-8, atol: float = 1e-8
 ) -> ValidationResult:
     """Integrate ``solution``'s controls from its initial state; compare end states.
 
-    Controls are interpolated linearly between the collocation points (the trapezoidal
-    scheme's assumption; for Hermite–Simpson the midpoints make it piecewise linear on
-    the finer grid). Integrator: SciPy's Radau (implicit, variable step) for the stiff
-    contact.
+    Controls are interpolated as each scheme assumes them between its points (Kelly
+    2017, SIAM Review 59(4) §3–4): linearly for the trapezoidal scheme, quadratically
+    through node, midpoint and node for Hermite–Simpson. Integrator: SciPy's Radau
+    (implicit, variable step) for the stiff contact.
     """
     lay = layout(problem.model)
     nm, na = lay.n_m, lay.n_act
@@ -77,9 +101,10 @@ def validate(
     controls = u[: nm + na]
     fwd = forward_dynamics_function(problem)
 
+    interpolate = _control_interpolation(problem.transcription.scheme, t, controls)
+
     def rhs(time: float, state: np.ndarray) -> np.ndarray:
-        uc = np.array([np.interp(time, t, row) for row in controls])
-        return np.asarray(fwd(state, uc)).ravel()
+        return np.asarray(fwd(state, interpolate(time))).ravel()
 
     def integrate(t0: float, t1: float, x0: np.ndarray) -> tuple[np.ndarray, int]:
         result = solve_ivp(rhs, (t0, t1), x0, method="Radau", rtol=rtol, atol=atol)

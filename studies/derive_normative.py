@@ -227,8 +227,15 @@ def write_set(path: Path, header: list[str], rows: list[Row]) -> None:
         w.writerow(["source", "variable", "category", "percent_gait_cycle", "mean", "sd", "unit"])
         for r in rows:
             w.writerow(
-                [r.source, r.variable, r.category, f"{r.percent:g}", repr(r.mean), repr(r.sd),
-                 r.unit]
+                [
+                    r.source,
+                    r.variable,
+                    r.category,
+                    f"{r.percent:g}",
+                    repr(r.mean),
+                    repr(r.sd),
+                    r.unit,
+                ]
             )
 
 
@@ -262,8 +269,11 @@ def derive(source_dir: Path, output_dir: Path) -> dict[str, float]:
         check_grid(rows, key)
         speed = vhat * math.sqrt(G * leg.total)
         speeds[key] = speed
-        header = [*common_header(key, speed, vhat, leg), f"source: {SCHWARTZ_CITATION}",
-                  f"group: {label} (typically developing children, 4-17 years)"]
+        header = [
+            *common_header(key, speed, vhat, leg),
+            f"source: {SCHWARTZ_CITATION}",
+            f"group: {label} (typically developing children, 4-17 years)",
+        ]
         write_set(output_dir / f"{key}.csv", header, rows)
         if key == "schwartz2008_free":
             free_rows = rows

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from solver import skeleton
-from solver.problem import BuiltProblem, Guess, config_dict
+from solver.problem import NLP_FIELDS, BuiltProblem, Guess, config_dict
 from solver.solution import GaitSolution
 
 #: Penetration [m] of the lowest sphere in the guess: about the static depth in stance.
@@ -156,8 +156,10 @@ def from_solution(problem: BuiltProblem, solution: GaitSolution) -> Guess:
 
 
 def _same_problem(problem: BuiltProblem, solution: GaitSolution) -> bool:
+    """The same NLP (variables, constraints): IPOPT's settings may differ."""
+    mine = config_dict(problem.config)
     return (
-        solution.config == config_dict(problem.config)
+        all(solution.config.get(k) == mine[k] for k in NLP_FIELDS)
         and solution.variables.size == problem.lbx.size
     )
 

@@ -13,6 +13,13 @@ Direct collocation of the muscle-driven planar model (CasADi + IPOPT):
 **Build once, solve many.** The weights, the imposed speed and the tracking targets are
 NLP parameters: a :class:`BuiltProblem` (cached by its :class:`ProblemConfig`) is solved
 again with new weights without rebuilding.
+
+**Derivatives.** The NLP is written affine in the per-point values ψ of
+:mod:`solver.pointwise`; IPOPT gets its gradient, Jacobian and Lagrangian Hessian
+assembled from the NLP's own (cheap) derivatives and the per-point kernel's, compiled
+once per model (:mod:`solver.codegen`). At 50 intervals the Hessian takes about 3 ms
+against 33 ms for CasADi's expansion of the whole NLP, and a built problem about 130 MiB
+against 1.2 GiB.
 """
 
 from __future__ import annotations
@@ -98,6 +105,11 @@ class ProblemConfig:
             raise ValueError(f"speed mode must be one of {SPEED_MODES}, got {self.speed_mode!r}")
         if not (self.tolerance > 0 and self.max_iterations > 0):
             raise ValueError("tolerance and max_iterations must be positive")
+
+
+#: The fields of :class:`ProblemConfig` that shape the NLP's variables and constraints (the
+#: others are IPOPT's settings): a solution of one warm-starts any problem equal in these.
+NLP_FIELDS = ("intervals", "scheme", "speed_mode", "metabolic_model", "model_path")
 
 
 @dataclass(frozen=True)
@@ -201,7 +213,6 @@ class BuiltProblem:
             }
             if strategy == "fallback":
                 opts["ipopt.mu_strategy"] = "monotone"
-            opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
             if strategy == "warm":
                 opts.update(
                     {
@@ -211,6 +222,7 @@ class BuiltProblem:
                         "ipopt.mu_init": 1e-4,
                     }
                 )
+            opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
             self._solvers[strategy] = ca.nlpsol("gait", "ipopt", self.nlp, opts)
         return self._solvers[strategy]
 

@@ -213,3 +213,15 @@ def test_no_retry_when_asked(problem: BuiltProblem) -> None:
     guess = guesses.from_kinematics(capped, kinematic_curves(load_normative()), SPEED)
     sol = solve(capped, {"muscle_activity": 1.0}, guess, SPEED)
     assert [a.strategy for a in sol.attempts] == ["cold"] and sol.iterations == 3
+
+
+def test_warm_start_carries_over_ipopt_settings_not_meshes(cold: GaitSolution) -> None:
+    # Only IPOPT's settings differ: the same NLP, so the multipliers carry over.
+    looser = get_problem(ProblemConfig(intervals=MESH, tolerance=1e-3, retry=False))
+    same = guesses.from_solution(looser, cold)
+    assert same.lam_x is not None and same.lam_g is not None
+    np.testing.assert_allclose(looser.pack(same), cold.variables, rtol=1e-14, atol=1e-14)
+    # Another mesh: resampled, no multipliers.
+    finer = get_problem(ProblemConfig(intervals=MESH + 2))
+    other = guesses.from_solution(finer, cold)
+    assert other.lam_x is None and other.states.shape[1] == finer.n_points

@@ -8,6 +8,7 @@ by the commands that need them.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from collections.abc import Callable, Sequence
 
@@ -105,6 +106,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # Long one-off work (compiling the solver's kernel) says what it is doing.
+    log = logging.getLogger("gaittune")
+    if not log.handlers:
+        handler = logging.StreamHandler()
+        handler.setFormatter(logging.Formatter("gaittune: %(message)s"))
+        log.addHandler(handler)
+        log.setLevel(logging.INFO)
     run: Callable[[argparse.Namespace], int] = args.run
     try:
         return run(args)

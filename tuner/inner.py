@@ -128,6 +128,11 @@ def format_summary(solution: GaitSolution) -> str:
         f"status      {solution.status} ({'converged' if solution.success else 'NOT converged'})",
         f"iterations  {solution.iterations}",
         f"wall time   {solution.wall_time_s:.2f} s",
+        *(
+            [f"attempts    {'; '.join(str(a) for a in solution.attempts)}"]
+            if len(solution.attempts) > 1
+            else []
+        ),
         f"objective   {solution.objective:.6g}",
         f"speed       {solution.speed_m_s:.3f} m/s",
         f"stride      {solution.stride_length_m:.3f} m in {solution.stride_duration_s:.3f} s",

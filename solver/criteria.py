@@ -21,7 +21,9 @@ lumbar torque (seen: 208 J per step from the lumbar actuator with ``cot`` alone)
 - ``tracking``: (1/T) ∫ Σ_v W_v (y_v − ȳ_v)² dt [-] — ExpTrack (`000_*.txt` eq. 4), with
   W_v = 1/(σ_v² n_category) supplied with the targets.
 
-|x| is smoothed as √(x² + ε²) with ε in the quantity's unit (:data:`SMOOTH_ABS`).
+|x| is smoothed as √(x² + ε²) with ε in the quantity's unit (:data:`SMOOTH_ABS`); for
+``knee_ligament`` as √(x² + ε²) − ε (it is not divided by distance, so a constant floor
+would reward shorter steps).
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ import numpy as np
 CRITERIA = ("cot", "muscle_activity", "head_stability", "impact", "knee_ligament", "tracking")
 
 #: ε of √(x² + ε²) for each smoothed absolute value, in the unit of x.
-SMOOTH_ABS = {"head_stability": 0.1, "impact": 1000.0, "knee_ligament": 1e-3, "actuator_power": 0.1}
+SMOOTH_ABS = {"head_stability": 0.1, "impact": 1000.0, "knee_ligament": 0.1, "actuator_power": 0.1}
 
 #: Weight of the fixed regularisation: mean over the cycle of Σ e² + Σ (q̈ / 100 s⁻²)² +
 #: Σ (τ_act / τ_max)², plus Σ over mesh intervals of the squared excitation changes,
@@ -129,7 +131,13 @@ def integrands(
         "muscle_activity": _colsum(a**2) + _colsum(actuator_effort**2),
         "head_stability": _colsum(_sabs(out["head_acc"], SMOOTH_ABS["head_stability"])),
         "impact": _colsum(_sabs(out["grf_rate"], SMOOTH_ABS["impact"])),
-        "knee_ligament": _colsum(_sabs(out["knee_limit"], SMOOTH_ABS["knee_ligament"])),
+        # The knee limit torque changes sign only where its damper outweighs its spring;
+        # ε = 1e-3 N·m made that a kink IPOPT cycled on (a muscle_activity-led weight
+        # vector: 4000 iterations, 67 with ε = 0.1). Not divided by distance, so the
+        # floor 2ε·T is taken off: a knee that never reaches its limit scores 0.
+        "knee_ligament": _colsum(
+            _sabs(out["knee_limit"], SMOOTH_ABS["knee_ligament"]) - SMOOTH_ABS["knee_ligament"]
+        ),
         "tracking": _colsum(target_weight * (tracked - target_mean) ** 2),
     }
 

@@ -424,6 +424,29 @@ class GaitSolution:
                 lines.append(f"  … and {len(self.at_bounds) - 10} more")
         return "\n".join(lines)
 
+    def walk(self) -> dict[str, float]:
+        """What makes the solution a walk: each foot's stance fraction (vertical GRF above
+        5 % of body weight) over the full cycle and the cycle's mean vertical GRF over body
+        weight (1 when the feet carry the body: no pelvis residual)."""
+        weight = self.cycle.body_mass_kg * 9.80665
+        time = self.cycle.time
+        vertical = self.cycle.grf_right[:, 1] + self.cycle.grf_left[:, 1]
+        return {
+            "stance_right": float(np.mean(self.cycle.grf_right[:, 1] > 0.05 * weight)),
+            "stance_left": float(np.mean(self.cycle.grf_left[:, 1] > 0.05 * weight)),
+            "support": float(np.trapezoid(vertical, time) / (time[-1] - time[0]) / weight),
+        }
+
+    def is_walk(self) -> bool:
+        """Converged, both feet in stance and swing (30–90 % stance), and the mean
+        vertical GRF within 3 % of body weight."""
+        w = self.walk()
+        return (
+            self.success
+            and all(0.3 < w[k] < 0.9 for k in ("stance_right", "stance_left"))
+            and abs(w["support"] - 1.0) < 0.03
+        )
+
     def summary(self) -> dict[str, Any]:
         """Everything but the arrays, JSON-ready."""
         return {

@@ -48,6 +48,7 @@ class Run:
     iterations: int
     wall_time_s: float
     objective: float
+    walk: bool
 
 
 def peak_rss_mib() -> float:
@@ -55,7 +56,11 @@ def peak_rss_mib() -> float:
 
 
 def record(label: str, start: str, s: GaitSolution, runs: list[Run]) -> None:
-    runs.append(Run(label, start, s.success, s.status, s.iterations, s.wall_time_s, s.objective))
+    runs.append(
+        Run(
+            label, start, s.success, s.status, s.iterations, s.wall_time_s, s.objective, s.is_walk()
+        )
+    )
     print(
         f"{label:<34} {start:<5} {s.status:<28} it {s.iterations:5d}  {s.wall_time_s:7.1f} s  "
         f"RSS {peak_rss_mib():6.0f} MiB",
@@ -73,6 +78,7 @@ def summarise(runs: list[Run], start: str) -> dict[str, Any]:
     return {
         "solves": len(sel),
         "converged": len(ok),
+        "walks": sum(r.walk for r in sel),
         "median_s": statistics.median(times),
         "max_s": max(times),
         "median_iterations": statistics.median(its),

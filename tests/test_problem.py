@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 from pathlib import Path
@@ -46,6 +47,16 @@ def test_solve_converges_to_a_walk(cold: GaitSolution) -> None:
     total = cold.cycle.grf_right[:, 1] + cold.cycle.grf_left[:, 1]
     mean_vertical = np.trapezoid(total, cold.cycle.time) / cold.cycle.duration_s
     assert mean_vertical == pytest.approx(weight, rel=0.03)
+    assert cold.is_walk() and cold.walk()["support"] == pytest.approx(mean_vertical / weight)
+
+
+def test_a_standing_cycle_is_not_a_walk(cold: GaitSolution) -> None:
+    cycle = cold.cycle
+    both = (cycle.grf_right + cycle.grf_left) / 2
+    standing = dataclasses.replace(
+        cold, cycle=dataclasses.replace(cycle, grf_right=both, grf_left=both)
+    )
+    assert standing.walk()["stance_right"] > 0.9 and not standing.is_walk()
 
 
 def test_terms_sum_to_the_objective(cold: GaitSolution) -> None:

@@ -35,6 +35,21 @@ def cache_dir() -> Path:
     return Path(os.environ.get("GAITTUNE_CACHE", Path.home() / ".cache" / "gaittune"))
 
 
+def _writable(folder: Path) -> Path:
+    """``folder``, created if need be, or a per-user temporary folder when it cannot be
+    written (a read-only home): a warning says which."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        if os.access(folder, os.W_OK):
+            return folder
+    except OSError:
+        pass
+    fallback = Path(tempfile.gettempdir()) / f"gaittune-cache-{os.getuid()}"
+    fallback.mkdir(parents=True, exist_ok=True)
+    log.warning("cache %s is not writable; compiled kernels go to %s", folder, fallback)
+    return fallback
+
+
 def find_compiler() -> str | None:
     """The C compiler to use, or ``None`` when there is none."""
     env = os.environ.get("CC")
@@ -71,9 +86,8 @@ def compile_functions(
     key = hashlib.sha256(
         "\n".join([source, os.path.basename(compiler), *FLAGS, ca.CasadiMeta.version()]).encode()
     ).hexdigest()[:20]
-    library = cache_dir() / f"{name}-{key}.so"
+    library = _writable(cache_dir()) / f"{name}-{key}.so"
     if not library.exists():
-        library.parent.mkdir(parents=True, exist_ok=True)
         log.info("compiling %s (once per model and version, about 20 s)", name)
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory(dir=library.parent) as tmp:

@@ -122,3 +122,14 @@ def test_assembly_places_and_sums_blocks() -> None:
     nz = np.array([1.0, 2.0, 3.0, 10.0, 20.0, 30.0])  # (a, b, c) of each copy
     got = ca.densify(ca.DM(sp, ca.mtimes(gather, ca.DM(nz)))).full()
     np.testing.assert_array_equal(got, [[11.0, 2.0, 20.0], [0.0, 3.0, 0.0], [0.0, 0.0, 30.0]])
+
+
+def test_unwritable_cache_falls_back_to_a_temporary_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    blocked = tmp_path / "file"
+    blocked.write_text("not a folder")
+    monkeypatch.setenv("GAITTUNE_CACHE", str(blocked / "cache"))
+    with caplog.at_level(logging.WARNING, logger="gaittune.codegen"):
+        (fn,) = codegen.compile_functions((_square("sq_fallback"),), "sq_fallback")  # type: ignore[misc]
+    assert float(fn(5.0)) == 25.0 and "not writable" in caplog.text

@@ -47,6 +47,8 @@ class PointKernel:
     vjp: ca.Function
     hess: ca.Function
     sizes: dict[str, int]
+    #: The model at one point (:func:`solver.node.node_function`), which ψ is built on.
+    node: ca.Function
 
     @property
     def functions(self) -> tuple[ca.Function, ...]:
@@ -66,10 +68,15 @@ class PointKernel:
         return sum(self.sizes.values())
 
 
+def body_weight(model: Model) -> float:
+    """The model's weight [N] in its own gravity."""
+    return model.mass * abs(model.gravity[1])
+
+
 def residual_scale(model: Model) -> np.ndarray:
     """Scale of each inverse-dynamics residual row: body weight [N] for translations,
     100 N·m for rotations (so that IPOPT sees O(1) rows)."""
-    weight = model.mass * abs(model.gravity[1])
+    weight = body_weight(model)
     return np.array([weight if c.kind == "translational" else 100.0 for c in model.coordinates])
 
 
@@ -104,8 +111,7 @@ def point_kernel(
     duration, speed = s[0], s[1]
     out = node(q=q, qdot=qdot, qddot=qddot, a=a, e=e, tau_act=tau)
 
-    weight = model.mass * abs(model.gravity[1])
-    tracked = ca.vertcat(out["grf"] / weight, q, e)
+    tracked = ca.vertcat(out["grf"] / body_weight(model), q, e)
     effort = tau / ca.DM(effort_scale) if na else ca.SX.zeros(1)
     rows = criteria.integrands(out, a, effort, tracked, pk[:n_track], pk[n_track:], model.mass)
     # A criterion's value is T Σ_k w_k row_k divided by its normaliser (distance, T or 1),
@@ -136,4 +142,5 @@ def point_kernel(
             "gait_psi_hess", [z, s, pk, mu], [ca.triu(hess)], [*names, "mu"], ["hess"]
         ),
         sizes={k: int(v.size1()) for k, v in parts.items()},
+        node=node,
     )

@@ -36,7 +36,7 @@ import numpy as np
 
 from solver import codegen, criteria
 from solver.model import Model, load_model
-from solver.node import layout, node_function
+from solver.node import layout
 from solver.pointwise import PointKernel, point_kernel
 from solver.solution import (
     Attempt,
@@ -548,7 +548,7 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     a_mat = ca.jacobian(gvec, psi_v)
     _constant(c_of_p, w, psi, what="∂f/∂ψ depends on the variables")
     _constant(a_mat, w, p, psi, what="∂g/∂ψ is not constant")
-    a_dm = ca.evalf(a_mat)
+    a_dm = ca.DM(ca.evalf(a_mat))
     lam_f = ca.SX.sym("lam_f")
     lam_g = ca.SX.sym("lam_g", gvec.size1())
     grad_w = ca.gradient(f, w)
@@ -556,13 +556,15 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     hess_w = ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, gvec), w)[0])
     for expr, what in ((grad_w, "∂f/∂w"), (jac_w, "∂g/∂w"), (hess_w, "∇²_ww L")):
         _constant(expr, psi, what=f"{what} depends on ψ")
-    outer = ca.Function(
-        "gait_outer",
-        [w, p, psi],
-        [f, gvec, terms_vec, ca.reshape(c_of_p, n_psi, n), grad_w, jac_w],
-        ["w", "p", "psi"],
-        ["f", "g", "terms", "c", "grad_w", "jac_w"],
-    )
+    # One Function per use: a CasADi call evaluates every output of the called Function,
+    # and each IPOPT callback needs only some.
+    wpp = [w, p, psi]
+    outer_f = ca.Function("gait_outer_f", wpp, [f], ["w", "p", "psi"], ["f"])
+    outer_g = ca.Function("gait_outer_g", wpp, [gvec], ["w", "p", "psi"], ["g"])
+    outer_terms = ca.Function("gait_outer_terms", wpp, [terms_vec], ["w", "p", "psi"], ["terms"])
+    outer_c = ca.Function("gait_outer_c", [p], [ca.reshape(c_of_p, n_psi, n)], ["p"], ["c"])
+    outer_grad = ca.Function("gait_outer_grad", [w, p], [grad_w], ["w", "p"], ["grad"])
+    outer_jac = ca.Function("gait_outer_jac", [w, p], [jac_w], ["w", "p"], ["jac"])
     outer_hess = ca.Function(
         "gait_outer_hess", [w, p, lam_f, lam_g], [hess_w], ["w", "p", "lam_f", "lam_g"], ["hess"]
     )
@@ -595,17 +597,18 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     )
     args = (z_mx, s_mx, pk_mx)
     psi_mx = psi_fn.map(n)(*args)
-    o = outer(w=w_mx, p=p_mx, psi=psi_mx)
-    grad = o["grad_w"] + ca.densify(_assembled(vjp_fn.map(n)(*args, o["c"]), grad_pattern))
-    jac = o["jac_w"] + ca.mtimes(ca.DM(a_dm), _assembled(jac_fn.map(n)(*args), jac_pattern))
-    mu = lf_mx * o["c"] + ca.reshape(ca.mtimes(ca.DM(a_dm).T, lg_mx), n_psi, n)
+    f_mx, g_mx = outer_f(w_mx, p_mx, psi_mx), outer_g(w_mx, p_mx, psi_mx)
+    c_mx = outer_c(p_mx)
+    grad = outer_grad(w_mx, p_mx) + ca.densify(_assembled(vjp_fn.map(n)(*args, c_mx), grad_pattern))
+    jac = outer_jac(w_mx, p_mx) + ca.mtimes(a_dm, _assembled(jac_fn.map(n)(*args), jac_pattern))
+    mu = lf_mx * c_mx + ca.reshape(ca.mtimes(a_dm.T, lg_mx), n_psi, n)
     hess = outer_hess(w_mx, p_mx, lf_mx, lg_mx) + _assembled(
         hess_fn.map(n)(*args, mu), hess_pattern
     )
     xp = (w_mx, p_mx)
     derivatives = {
-        "grad_f": ca.Function("nlp_grad_f", [*xp], [o["f"], grad], ["x", "p"], ["f", "grad_f_x"]),
-        "jac_g": ca.Function("nlp_jac_g", [*xp], [o["g"], jac], ["x", "p"], ["g", "jac_g_x"]),
+        "grad_f": ca.Function("nlp_grad_f", [*xp], [f_mx, grad], ["x", "p"], ["f", "grad_f_x"]),
+        "jac_g": ca.Function("nlp_jac_g", [*xp], [g_mx, jac], ["x", "p"], ["g", "jac_g_x"]),
         "hess_lag": ca.Function(
             "nlp_hess_l",
             [*xp, lf_mx, lg_mx],
@@ -614,9 +617,15 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
             ["triu_hess_gamma_x_x"],
         ),
     }
-    terms = ca.Function("terms", [*xp], [o["terms"]], ["w", "p"], ["terms"])
-    plain = outer(w=w_mx, p=p_mx, psi=kernel.psi.map(n)(*args))
-    plain_nlp = ca.Function("nlp_plain", [*xp], [plain["f"], plain["g"]], ["x", "p"], ["f", "g"])
+    terms = ca.Function("terms", [*xp], [outer_terms(w_mx, p_mx, psi_mx)], ["w", "p"], ["terms"])
+    plain_psi = kernel.psi.map(n)(*args)
+    plain_nlp = ca.Function(
+        "nlp_plain",
+        [*xp],
+        [outer_f(w_mx, p_mx, plain_psi), outer_g(w_mx, p_mx, plain_psi)],
+        ["x", "p"],
+        ["f", "g"],
+    )
 
     lbx_head = [DURATION_BOUNDS_S[0]] + ([SPEED_BOUNDS_M_S[0]] if free_speed else [])
     ubx_head = [DURATION_BOUNDS_S[1]] + ([SPEED_BOUNDS_M_S[1]] if free_speed else [])
@@ -647,9 +656,9 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
         lbg=np.concatenate(lbg),
         ubg=np.concatenate(ubg),
         blocks=tuple(blocks),
-        node=node_function(model, config.metabolic_model),
+        node=kernel.node,
         terms=terms,
-        nlp={"x": w_mx, "p": p_mx, "f": o["f"], "g": o["g"]},
+        nlp={"x": w_mx, "p": p_mx, "f": f_mx, "g": g_mx},
         derivatives=derivatives,
         plain_nlp=plain_nlp,
         compiled=compiled,

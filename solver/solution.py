@@ -34,6 +34,9 @@ NPZ_FORMAT_VERSION = 1
 #: Coordinate advanced by the distance travelled when the half cycle is repeated.
 TRANSLATION_COORDINATE = "pelvis_tx"
 
+#: Gravity for body weight [m/s²]; OpenSim's default, that of ``2D_gait.osim``.
+STANDARD_GRAVITY = 9.80665
+
 #: Name suffixes of the right and left side, swapped by :func:`mirror_indices`.
 SIDE_SUFFIXES: tuple[str, str] = ("_r", "_l")
 
@@ -428,7 +431,7 @@ class GaitSolution:
         """What makes the solution a walk: each foot's stance fraction (vertical GRF above
         5 % of body weight) over the full cycle and the cycle's mean vertical GRF over body
         weight (1 when the feet carry the body: no pelvis residual)."""
-        weight = self.cycle.body_mass_kg * 9.80665
+        weight = self.cycle.body_mass_kg * STANDARD_GRAVITY
         time = self.cycle.time
         vertical = self.cycle.grf_right[:, 1] + self.cycle.grf_left[:, 1]
         return {

@@ -9,10 +9,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from solver.solution import GaitCycle, assemble_full_cycle, load, mirror_name, save
+from solver.solution import (
+    STANDARD_GRAVITY,
+    GaitCycle,
+    assemble_full_cycle,
+    load,
+    mirror_name,
+    save,
+)
 from tuner.cli import main
 from tuner.evaluation import (
-    STANDARD_GRAVITY,
     evaluate,
     heel_strike_time,
     model_signals,

@@ -67,7 +67,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
-from solver.solution import GaitCycle, assemble_full_cycle, load
+from solver.solution import STANDARD_GRAVITY, GaitCycle, assemble_full_cycle, load
 from tuner.normative import CATEGORIES, NormativeSet, load_normative
 
 if TYPE_CHECKING:
@@ -75,8 +75,6 @@ if TYPE_CHECKING:
 
 FloatArray = npt.NDArray[np.float64]
 
-#: Gravity for body weight [m/s²]; OpenSim's default, that of ``2D_gait.osim``.
-STANDARD_GRAVITY = 9.80665
 #: Default heel-strike threshold [BW].
 DEFAULT_THRESHOLD_BW = 0.02
 
@@ -550,22 +548,42 @@ class Metrics:
         for c in self.categories:
             for v in self.variables:
                 if v.category == c.category:
-                    rows.append({
-                        "level": "variable", "category": v.category, "variable": v.variable,
-                        "r2": v.r2, "r2_cod": v.r2_cod,
-                        "rmse": nan if v.rmse is None else v.rmse, "unit": v.unit,
-                        "rmse_sd": nan if v.rmse_sd is None else v.rmse_sd,
-                    })
-            rows.append({
-                "level": "category", "category": c.category, "variable": "",
-                "r2": c.r2, "r2_cod": c.r2_cod, "rmse": nan, "unit": "",
-                "rmse_sd": nan if c.rmse_sd is None else c.rmse_sd,
-            })
-        rows.append({
-            "level": "overall", "category": "", "variable": "", "r2": self.r2_overall,
-            "r2_cod": self.r2_cod_overall, "rmse": nan, "unit": "",
-            "rmse_sd": self.rmse_sd_overall,
-        })
+                    rows.append(
+                        {
+                            "level": "variable",
+                            "category": v.category,
+                            "variable": v.variable,
+                            "r2": v.r2,
+                            "r2_cod": v.r2_cod,
+                            "rmse": nan if v.rmse is None else v.rmse,
+                            "unit": v.unit,
+                            "rmse_sd": nan if v.rmse_sd is None else v.rmse_sd,
+                        }
+                    )
+            rows.append(
+                {
+                    "level": "category",
+                    "category": c.category,
+                    "variable": "",
+                    "r2": c.r2,
+                    "r2_cod": c.r2_cod,
+                    "rmse": nan,
+                    "unit": "",
+                    "rmse_sd": nan if c.rmse_sd is None else c.rmse_sd,
+                }
+            )
+        rows.append(
+            {
+                "level": "overall",
+                "category": "",
+                "variable": "",
+                "r2": self.r2_overall,
+                "r2_cod": self.r2_cod_overall,
+                "rmse": nan,
+                "unit": "",
+                "rmse_sd": self.rmse_sd_overall,
+            }
+        )
         return pd.DataFrame(rows)
 
 
@@ -573,9 +591,9 @@ def _mean(values: list[float]) -> float:
     return float(np.mean(values)) if values else math.nan
 
 
-def score_curves(predicted: PredictedCurves, normative: NormativeSet) -> tuple[
-    tuple[VariableScore, ...], tuple[CategoryScore, ...], float, float, float
-]:
+def score_curves(
+    predicted: PredictedCurves, normative: NormativeSet
+) -> tuple[tuple[VariableScore, ...], tuple[CategoryScore, ...], float, float, float]:
     """Per-variable, per-category and overall scores of curves already on the grid."""
     if predicted.variables != normative.variables:
         raise ValueError("predicted curves and normative set have different variables")
@@ -584,28 +602,32 @@ def score_curves(predicted: PredictedCurves, normative: NormativeSet) -> tuple[
         category = normative.categories[k]
         p, ref, sd = predicted.values[k], normative.mean[k], normative.sd[k]
         scored = category not in NO_RMSE_CATEGORIES
-        scores.append(VariableScore(
-            variable=variable,
-            category=category,
-            unit=normative.units[k],
-            r2=r2_pearson(p, ref),
-            r2_cod=r2_determination(p, ref),
-            rmse=rmse(p, ref) if scored else None,
-            rmse_sd=rmse_in_sd(p, ref, sd) if scored else None,
-        ))
+        scores.append(
+            VariableScore(
+                variable=variable,
+                category=category,
+                unit=normative.units[k],
+                r2=r2_pearson(p, ref),
+                r2_cod=r2_determination(p, ref),
+                rmse=rmse(p, ref) if scored else None,
+                rmse_sd=rmse_in_sd(p, ref, sd) if scored else None,
+            )
+        )
     categories: list[CategoryScore] = []
     for category in CATEGORIES:
         members = [s for s in scores if s.category == category]
         if not members:
             continue
         rmses = [s.rmse_sd for s in members if s.rmse_sd is not None]
-        categories.append(CategoryScore(
-            category=category,
-            n_variables=len(members),
-            r2=_mean([s.r2 for s in members]),
-            r2_cod=_mean([s.r2_cod for s in members]),
-            rmse_sd=_mean(rmses) if category not in NO_RMSE_CATEGORIES else None,
-        ))
+        categories.append(
+            CategoryScore(
+                category=category,
+                n_variables=len(members),
+                r2=_mean([s.r2 for s in members]),
+                r2_cod=_mean([s.r2_cod for s in members]),
+                rmse_sd=_mean(rmses) if category not in NO_RMSE_CATEGORIES else None,
+            )
+        )
     r2_all = _mean([c.r2 for c in categories])
     cod_all = _mean([c.r2_cod for c in categories])
     rmse_all = _mean([c.rmse_sd for c in categories if c.rmse_sd is not None])
@@ -633,8 +655,11 @@ def evaluate(
     if cycle.half_cycle:
         cycle = assemble_full_cycle(cycle)
     curves = predicted_curves(
-        cycle, normative, threshold_bw=threshold_bw,
-        pelvis_tilt_offset_deg=pelvis_tilt_offset_deg, gravity=gravity,
+        cycle,
+        normative,
+        threshold_bw=threshold_bw,
+        pelvis_tilt_offset_deg=pelvis_tilt_offset_deg,
+        gravity=gravity,
     )
     variables, categories, r2_all, cod_all, rmse_all = score_curves(curves, normative)
     return Metrics(
@@ -691,14 +716,17 @@ def plot_evaluation(
     if cycle.half_cycle:
         cycle = assemble_full_cycle(cycle)
     curves = predicted_curves(
-        cycle, normative, threshold_bw=metrics.threshold_bw,
-        pelvis_tilt_offset_deg=metrics.pelvis_tilt_offset_deg, gravity=gravity,
+        cycle,
+        normative,
+        threshold_bw=metrics.threshold_bw,
+        pelvis_tilt_offset_deg=metrics.pelvis_tilt_offset_deg,
+        gravity=gravity,
     )
     layout: list[list[str]] = []
     for c in metrics.categories:
         members = list(normative.variables_in(c.category))
         for i in range(0, len(members), _PLOT_COLUMNS):
-            layout.append(members[i:i + _PLOT_COLUMNS])
+            layout.append(members[i : i + _PLOT_COLUMNS])
     ncols = max((len(r) for r in layout), default=1)
     fig = Figure(figsize=(3.2 * ncols, 2.6 * len(layout)), layout="constrained")
     FigureCanvasAgg(fig)

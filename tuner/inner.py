@@ -29,7 +29,7 @@ from solver.problem import (
     solve,
     tracked_names,
 )
-from solver.solution import GaitSolution, load_solution, save_solution
+from solver.solution import STANDARD_GRAVITY, GaitSolution, load_solution, save_solution
 from tuner.normative import NormativeSet, load_normative
 from tuner.tracking import kinematic_curves, tracking_targets
 
@@ -170,7 +170,7 @@ def plot_solution(solution: GaitSolution, path: Path) -> Path:
         axes[0, col].set_title(f"{label} [deg]")
         axes[1, col].plot(pct, cycle.joint_moments[:, j] / mass)
         axes[1, col].set_title(f"{name} moment [N·m/kg]")
-    weight = mass * 9.80665
+    weight = mass * STANDARD_GRAVITY
     for col, (label, k) in enumerate((("GRF anterior", 0), ("GRF vertical", 1))):
         axes[2, col].plot(pct, cycle.grf_right[:, k] / weight, label="right")
         axes[2, col].plot(pct, cycle.grf_left[:, k] / weight, label="left")

@@ -147,8 +147,11 @@ class NormativeSet:
         for label, arr in (("mean", self.mean), ("sd", self.sd)):
             if arr.shape != (n_var, n_pts):
                 raise ValueError(f"normative {label}: shape {arr.shape}, expected {(n_var, n_pts)}")
-        for label, seq in (("categories", self.categories), ("units", self.units),
-                           ("sources", self.sources)):
+        for label, seq in (
+            ("categories", self.categories),
+            ("units", self.units),
+            ("sources", self.sources),
+        ):
             if len(seq) != n_var:
                 raise ValueError(f"normative {label}: {len(seq)} entries for {n_var} variables")
         for label in ("grid", "mean", "sd"):
@@ -162,17 +165,16 @@ class NormativeSet:
         try:
             return self.variables.index(variable)
         except ValueError:
-            raise ValueError(
-                f"normative set {self.name!r} has no variable {variable!r}"
-            ) from None
+            raise ValueError(f"normative set {self.name!r} has no variable {variable!r}") from None
 
     def category_of(self, variable: str) -> str:
         return self.categories[self.index(variable)]
 
     def variables_in(self, category: str) -> tuple[str, ...]:
         """The set's variables of ``category``, in file order."""
-        return tuple(v for v, c in zip(self.variables, self.categories, strict=True)
-                     if c == category)
+        return tuple(
+            v for v, c in zip(self.variables, self.categories, strict=True) if c == category
+        )
 
 
 def builtin_path(name: str) -> Path:

@@ -3,9 +3,9 @@
 On one process: every single criterion alone (``knee_ligament`` excepted, as in the
 paper), then seeded random weight vectors, each weight log-uniform over 1e-2…1e2 times
 the inverse of its criterion's value when optimised alone (the tuner's search box),
-solved cold (default guess) and warm (from the solved problem nearest in the mix of
-criteria — the single criteria and the vectors solved so far — with its IPOPT
-multipliers, as the tuner will). Prints convergence rate, median and max wall time and
+solved cold (default guess) and warm (with its IPOPT multipliers, from the solved gait
+that scores best under the new weights — of the single criteria and the vectors solved
+so far —, as the tuner will). Prints convergence rate, median and max wall time and
 iterations, cold and warm, and the peak resident memory.
 
     python studies/benchmark_inner.py --mesh 50 --vectors 20 [--json FILE]
@@ -28,7 +28,6 @@ from typing import Any
 import numpy as np
 
 from solver import guess as guesses
-from solver.criteria import CRITERIA
 from solver.problem import ProblemConfig, get_problem, solve
 from solver.solution import GaitSolution
 from tuner.inner import targets
@@ -84,23 +83,6 @@ def summarise(runs: list[Run], start: str) -> dict[str, Any]:
         "median_iterations": statistics.median(its),
         "max_iterations": max(its),
     }
-
-
-def mix(weights: dict[str, float], scale: dict[str, float]) -> np.ndarray:
-    """Each criterion's share of the objective, log10, floored at 1e-4: only the ratios
-    of the weights shape the optimum (the NLP divides the objective by its size)."""
-    share = np.array([weights.get(k, 0.0) * scale.get(k, 1.0) for k in CRITERIA])
-    return np.log10(np.maximum(share / share.sum(), 1e-4))
-
-
-def nearest(
-    pool: list[GaitSolution], weights: dict[str, float], scale: dict[str, float]
-) -> GaitSolution:
-    """The solved problem whose mix of criteria is closest to ``weights``' — the warm
-    start the tuner uses (session 1: median 202 iterations from the nearest against 297
-    from the previous vector, 25 intervals, 8 vectors)."""
-    target = mix(weights, scale)
-    return min(pool, key=lambda s: float(np.linalg.norm(mix(s.weights, scale) - target)))
 
 
 def moco_comparison(mesh: int) -> dict[str, Any]:
@@ -193,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
         w = {k: float(10.0 ** rng.uniform(-2, 2) / scale[k]) for k in RANDOM_CRITERIA}
         cold = solve(problem, w, default, SPEED, mean, weight)
         record(f"random {i:2d}", "cold", cold, runs)
-        seed = nearest(pool, w, scale)
+        seed = guesses.closest_solution(pool, w)
         warm = solve(problem, w, guesses.from_solution(problem, seed), SPEED, mean, weight)
         record(f"random {i:2d}", "warm", warm, runs)
         pool += [s for s in (cold, warm) if s.success]

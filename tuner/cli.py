@@ -87,8 +87,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     val = commands.add_parser("validate", help="forward-integrate solutions (transcription error)")
     val.add_argument("--mesh", default="25,50,100", help="mesh intervals, comma-separated")
-    val.add_argument("--weights", default="muscle_activity=1", help="criterion=weight,…")
-    val.add_argument("--scheme", default="trapezoidal", help="trapezoidal | hermite_simpson")
+    # 000_*.txt eq. 4 with w = 1: tracking plus activations squared.
+    val.add_argument("--weights", default="tracking=1,muscle_activity=1", help="criterion=weight,…")
+    val.add_argument(
+        "--scheme",
+        default="trapezoidal,hermite_simpson",
+        help="schemes, comma-separated (trapezoidal, hermite_simpson)",
+    )
     val.add_argument("--speed", type=float, default=1.2, help="imposed speed [m/s]")
     val.add_argument("--normative", default=None, help="normative set (guess)")
     val.add_argument("--json", action="store_true", help="also print the rows as JSON")

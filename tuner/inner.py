@@ -224,38 +224,45 @@ def cli_validate(args: argparse.Namespace) -> int:
     from solver.validation import validate
 
     meshes = [int(m) for m in str(args.mesh).split(",") if m.strip()]
+    schemes = [s.strip() for s in str(args.scheme).split(",") if s.strip()]
+    # Every configuration is checked before the first (long) solve.
+    configs = {(s, m): ProblemConfig(intervals=m, scheme=s) for s in schemes for m in meshes}
     weights = parse_weights(args.weights)
     normative = load_normative(args.normative)
     rows: list[dict[str, Any]] = []
     print(
-        f"{'intervals':>9} {'status':<22} {'objective':>12} {'end-state diff':>15} "
-        f"{'q':>9} {'qdot':>9} {'a':>9} {'per interval':>13} {'solve s':>8}"
+        f"{'scheme':<16} {'intervals':>9} {'status':<22} {'objective':>12} "
+        f"{'end-state diff':>15} {'q':>9} {'qdot':>9} {'a':>9} {'per interval':>13} "
+        f"{'solve s':>8}"
     )
-    previous: GaitSolution | None = None
-    for mesh in meshes:
-        config = ProblemConfig(intervals=mesh, scheme=args.scheme)
-        problem = get_problem(config)
-        # Each finer mesh starts from the coarser solution, resampled (mesh refinement).
-        start = guesses.from_solution(problem, previous) if previous is not None else None
-        solution = run(config, SolveRequest(weights, args.speed), normative, start)
-        previous = solution
-        result = validate(problem, solution)
-        rows.append(
-            {
-                "intervals": mesh,
-                "status": solution.status,
-                "objective": solution.objective,
-                "end_state_difference": result.mean_abs_difference,
-                "per_interval_difference": result.per_interval,
-                **result.by_group,
-            }
-        )
-        print(
-            f"{mesh:9d} {solution.status:<22} {solution.objective:12.6g} "
-            f"{result.mean_abs_difference:15.4g} {result.by_group['q']:9.3g} "
-            f"{result.by_group['qdot']:9.3g} {result.by_group['a']:9.3g} "
-            f"{result.per_interval:13.3g} {solution.wall_time_s:8.1f}"
-        )
+    for scheme in schemes:
+        previous: GaitSolution | None = None
+        for mesh in meshes:
+            config = configs[scheme, mesh]
+            problem = get_problem(config)
+            # Each finer mesh starts from the coarser solution, resampled (mesh refinement).
+            start = guesses.from_solution(problem, previous) if previous is not None else None
+            solution = run(config, SolveRequest(weights, args.speed), normative, start)
+            previous = solution
+            result = validate(problem, solution)
+            rows.append(
+                {
+                    "scheme": scheme,
+                    "intervals": mesh,
+                    "status": solution.status,
+                    "objective": solution.objective,
+                    "end_state_difference": result.mean_abs_difference,
+                    "per_interval_difference": result.per_interval,
+                    **result.by_group,
+                }
+            )
+            print(
+                f"{scheme:<16} {mesh:9d} {solution.status:<22} {solution.objective:12.6g} "
+                f"{result.mean_abs_difference:15.4g} {result.by_group['q']:9.3g} "
+                f"{result.by_group['qdot']:9.3g} {result.by_group['a']:9.3g} "
+                f"{result.per_interval:13.3g} {solution.wall_time_s:8.1f}",
+                flush=True,
+            )
     if args.json:
         print(json.dumps(rows, indent=1))
     return 0 if all(math.isfinite(r["end_state_difference"]) for r in rows) else 1

@@ -67,8 +67,12 @@ TRANS_ACC_MAX = 80.0
 # A sphere may sink at most this far [m]: the smoothed Hertz force of the heel sphere
 # reaches about body weight at 8 mm, so 3 cm is never needed by a walk.
 MAX_PENETRATION_M = 0.03
-# Constraint violations (scaled) below this are not reported as a failure's cause.
-VIOLATION_TOLERANCE = 1e-6
+# A solution may violate a (scaled) constraint by this much: IPOPT's default, 0.07 N or
+# 0.01 N·m of inverse-dynamics residual, 1e-4 rad of defect — far below the transcription's
+# own error (2e-3 per interval at 50 intervals). Smaller violations are not reported as a
+# failure's cause either. 1e-6 made warm solves wander on a flat optimum: median 85 → 68
+# iterations, 20 weight vectors at 50 intervals.
+VIOLATION_TOLERANCE = 1e-4
 
 
 @dataclass(frozen=True)
@@ -196,7 +200,10 @@ class BuiltProblem:
         if strategy not in self._solvers:
             opts: dict[str, Any] = {
                 "ipopt.tol": self.config.tolerance,
-                "ipopt.constr_viol_tol": 1e-6,
+                "ipopt.constr_viol_tol": VIOLATION_TOLERANCE,
+                # Refine a back-solve only when its residual asks for it: the same
+                # iterations, 10 % less time per iteration here.
+                "ipopt.min_refinement_steps": 0,
                 "ipopt.max_iter": self.config.max_iterations,
                 "ipopt.mu_strategy": "adaptive",
                 "ipopt.linear_solver": "mumps",

@@ -67,12 +67,11 @@ TRANS_ACC_MAX = 80.0
 # A sphere may sink at most this far [m]: the smoothed Hertz force of the heel sphere
 # reaches about body weight at 8 mm, so 3 cm is never needed by a walk.
 MAX_PENETRATION_M = 0.03
-# A solution may violate a (scaled) constraint by this much: IPOPT's default, 0.07 N or
-# 0.01 N·m of inverse-dynamics residual, 1e-4 rad of defect — far below the transcription's
-# own error (2e-3 per interval at 50 intervals). Smaller violations are not reported as a
-# failure's cause either. 1e-6 made warm solves wander on a flat optimum: median 85 → 68
-# iterations, 20 weight vectors at 50 intervals.
-VIOLATION_TOLERANCE = 1e-4
+# By default a solution may violate a (scaled) constraint by this much: IPOPT's default,
+# 0.07 N or 0.01 N·m of inverse-dynamics residual, 1e-4 rad of defect — far below the
+# transcription's own error (2e-3 per interval at 50 intervals). 1e-6 made warm solves
+# wander on a flat optimum: median 85 → 68 iterations, 20 weight vectors at 50 intervals.
+CONSTRAINT_TOLERANCE = 1e-4
 
 
 @dataclass(frozen=True)
@@ -87,6 +86,8 @@ class ProblemConfig:
     metabolic_model : key of :data:`solver.metabolics.METABOLIC_MODELS` for ``cot``.
     model_path : model file, ``None`` for the built-in one.
     tolerance : IPOPT ``tol``.
+    constraint_tolerance : IPOPT ``constr_viol_tol``, the largest (scaled) constraint
+        violation of a solution; smaller ones are not reported as a failure's cause.
     max_iterations : IPOPT ``max_iter`` (per attempt).
     retry : retry a failed solve once with the ``fallback`` strategy (:data:`STRATEGIES`).
     ipopt_options : further IPOPT options as (name, value) pairs (names without the
@@ -99,6 +100,7 @@ class ProblemConfig:
     metabolic_model: str = "bhargava2004"
     model_path: str | None = None
     tolerance: float = 1e-4
+    constraint_tolerance: float = CONSTRAINT_TOLERANCE
     max_iterations: int = 2000
     retry: bool = True
     ipopt_options: tuple[tuple[str, str | float | int], ...] = ()
@@ -107,8 +109,8 @@ class ProblemConfig:
         Transcription(self.scheme, self.intervals)
         if self.speed_mode not in SPEED_MODES:
             raise ValueError(f"speed mode must be one of {SPEED_MODES}, got {self.speed_mode!r}")
-        if not (self.tolerance > 0 and self.max_iterations > 0):
-            raise ValueError("tolerance and max_iterations must be positive")
+        if not (self.tolerance > 0 and self.constraint_tolerance > 0 and self.max_iterations > 0):
+            raise ValueError("tolerance, constraint_tolerance and max_iterations must be positive")
 
 
 #: The fields of :class:`ProblemConfig` that shape the NLP's variables and constraints (the
@@ -200,7 +202,7 @@ class BuiltProblem:
         if strategy not in self._solvers:
             opts: dict[str, Any] = {
                 "ipopt.tol": self.config.tolerance,
-                "ipopt.constr_viol_tol": VIOLATION_TOLERANCE,
+                "ipopt.constr_viol_tol": self.config.constraint_tolerance,
                 # Refine a back-solve only when its residual asks for it: the same
                 # iterations, 10 % less time per iteration here.
                 "ipopt.min_refinement_steps": 0,
@@ -701,7 +703,7 @@ def _violations(problem: BuiltProblem, g: np.ndarray, top: int = 8) -> tuple[Vio
     order = np.argsort(over)[::-1][:top]
     out = []
     for i in order:
-        if over[i] <= VIOLATION_TOLERANCE:
+        if over[i] <= problem.config.constraint_tolerance:
             break
         block = next(b for b in problem.blocks if b.start <= i < b.start + b.size)
         k = int(i - block.start)

@@ -95,6 +95,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="schemes, comma-separated (trapezoidal, hermite_simpson)",
     )
     val.add_argument("--speed", type=float, default=1.2, help="imposed speed [m/s]")
+    # Tighter than a solve's default (1e-4), so that the difference measures the
+    # transcription rather than where IPOPT stopped.
+    val.add_argument(
+        "--constraint-tolerance",
+        type=float,
+        default=1e-6,
+        help="largest scaled constraint violation of the solutions (default 1e-6)",
+    )
     val.add_argument("--normative", default=None, help="normative set (guess)")
     val.add_argument("--json", action="store_true", help="also print the rows as JSON")
     val.set_defaults(run=_run_validate)

@@ -226,10 +226,15 @@ def cli_validate(args: argparse.Namespace) -> int:
     meshes = [int(m) for m in str(args.mesh).split(",") if m.strip()]
     schemes = [s.strip() for s in str(args.scheme).split(",") if s.strip()]
     # Every configuration is checked before the first (long) solve.
-    configs = {(s, m): ProblemConfig(intervals=m, scheme=s) for s in schemes for m in meshes}
+    configs = {
+        (s, m): ProblemConfig(intervals=m, scheme=s, constraint_tolerance=args.constraint_tolerance)
+        for s in schemes
+        for m in meshes
+    }
     weights = parse_weights(args.weights)
     normative = load_normative(args.normative)
     rows: list[dict[str, Any]] = []
+    print(f"constraint violation ≤ {args.constraint_tolerance:g} (scaled)")
     print(
         f"{'scheme':<16} {'intervals':>9} {'status':<22} {'objective':>12} "
         f"{'end-state diff':>15} {'q':>9} {'qdot':>9} {'a':>9} {'per interval':>13} "

@@ -3,12 +3,15 @@ error shrinks with the mesh."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from solver import guess as guesses
 from solver.problem import ProblemConfig, get_problem, solve
 from solver.validation import forward_dynamics_function, validate
+from tuner.cli import main
 
 
 def test_forward_dynamics_zero_the_inverse_dynamics_residual() -> None:
@@ -38,3 +41,30 @@ def test_transcription_error_shrinks_with_the_mesh() -> None:
         errors.append(validate(problem, sol).per_interval)
     print("per-interval end-state differences", errors)
     assert errors[1] < errors[0] / 2
+
+
+@pytest.mark.slow
+def test_validate_command_runs_the_papers_problem_with_both_schemes(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    argv = ["validate", "--mesh", "12", "--scheme", "trapezoidal,hermite_simpson", "--json"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    rows = json.loads(out[out.index("[") :])
+    assert [(r["scheme"], r["intervals"]) for r in rows] == [
+        ("trapezoidal", 12),
+        ("hermite_simpson", 12),
+    ]
+    assert all(r["status"] == "Solve_Succeeded" for r in rows)
+    # Hermite–Simpson's local error is of higher order: smaller on the same mesh.
+    assert rows[1]["per_interval_difference"] < rows[0]["per_interval_difference"] / 2
+    assert "constraint violation ≤ 1e-06" in out
+
+
+def test_validate_command_rejects_bad_input_before_solving(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["validate", "--mesh", "10", "--scheme", "trapezoidal,simpson"]) == 2
+    assert "unknown scheme 'simpson'" in capsys.readouterr().err
+    assert main(["validate", "--mesh", "10", "--constraint-tolerance", "0"]) == 2
+    assert "constraint_tolerance" in capsys.readouterr().err

@@ -81,6 +81,8 @@ class ProblemConfig:
     Attributes
     ----------
     intervals : mesh intervals over the half cycle.
+    mesh_nodes : their N + 1 normalised node times, ``None`` for equal intervals (see
+        :func:`solver.transcription.refined_nodes`).
     scheme : ``trapezoidal`` or ``hermite_simpson``.
     speed_mode : ``imposed`` (speed is a parameter) or ``free`` (a variable).
     metabolic_model : key of :data:`solver.metabolics.METABOLIC_MODELS` for ``cot``.
@@ -96,6 +98,7 @@ class ProblemConfig:
 
     intervals: int = 50
     scheme: str = "trapezoidal"
+    mesh_nodes: tuple[float, ...] | None = None
     speed_mode: str = "imposed"
     metabolic_model: str = "bhargava2004"
     model_path: str | None = None
@@ -106,7 +109,10 @@ class ProblemConfig:
     ipopt_options: tuple[tuple[str, str | float | int], ...] = ()
 
     def __post_init__(self) -> None:
-        Transcription(self.scheme, self.intervals)
+        if self.mesh_nodes is not None:
+            # Hashable and exact whatever sequence was given (the config is a cache key).
+            object.__setattr__(self, "mesh_nodes", tuple(float(t) for t in self.mesh_nodes))
+        Transcription(self.scheme, self.intervals, self.mesh_nodes)
         if self.speed_mode not in SPEED_MODES:
             raise ValueError(f"speed mode must be one of {SPEED_MODES}, got {self.speed_mode!r}")
         if not (self.tolerance > 0 and self.constraint_tolerance > 0 and self.max_iterations > 0):
@@ -115,7 +121,14 @@ class ProblemConfig:
 
 #: The fields of :class:`ProblemConfig` that shape the NLP's variables and constraints (the
 #: others are IPOPT's settings): a solution of one warm-starts any problem equal in these.
-NLP_FIELDS = ("intervals", "scheme", "speed_mode", "metabolic_model", "model_path")
+NLP_FIELDS = (
+    "intervals",
+    "scheme",
+    "mesh_nodes",
+    "speed_mode",
+    "metabolic_model",
+    "model_path",
+)
 
 
 @dataclass(frozen=True)
@@ -432,7 +445,7 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     """
     t0 = time.perf_counter()
     model = load_model(config.model_path)
-    tr = Transcription(config.scheme, config.intervals)
+    tr = Transcription(config.scheme, config.intervals, config.mesh_nodes)
     lay = layout(model)
     nq, nm, na = lay.n_q, lay.n_m, lay.n_act
     n_x, n_u, n = 2 * nq + nm, nm + na + nq, tr.n_points

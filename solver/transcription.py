@@ -12,6 +12,10 @@ matrix with one column per point.
   midpoints (2N + 1); defects x_m − (x_k + x_{k+1})/2 − h/8 (f_k − f_{k+1}) and
   x_{k+1} − x_k − h/6 (f_k + 4 f_m + f_{k+1}); Simpson quadrature. Fourth-order in the
   states, third-order in the defect.
+
+The mesh is uniform unless its nodes are given (normalised times from 0 to 1), for
+example by :func:`refined_nodes`, which spreads a solution's local error evenly over the
+intervals (error equidistribution, Betts 2010 §4.7).
 """
 
 from __future__ import annotations
@@ -25,18 +29,45 @@ import numpy as np
 SCHEMES = ("trapezoidal", "hermite_simpson")
 
 
+#: Local error order of each scheme: an interval of width h errs by O(h^(p+1)).
+LOCAL_ORDER = {"trapezoidal": 2, "hermite_simpson": 4}
+
+
 @dataclass(frozen=True)
 class Transcription:
-    """A scheme on a mesh of ``intervals`` equal intervals."""
+    """A scheme on a mesh of ``intervals`` intervals: equal ones, or between ``nodes``
+    (the N + 1 normalised node times, 0 first, 1 last, increasing)."""
 
     scheme: str
     intervals: int
+    nodes: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
             raise ValueError(f"unknown scheme {self.scheme!r}; known: {', '.join(SCHEMES)}")
         if not isinstance(self.intervals, int) or self.intervals < 2:
             raise ValueError(f"mesh intervals must be an integer ≥ 2, got {self.intervals!r}")
+        if self.nodes is not None:
+            t = np.asarray(self.nodes, dtype=float)
+            if t.shape != (self.intervals + 1,):
+                raise ValueError(
+                    f"a mesh of {self.intervals} intervals needs {self.intervals + 1} nodes, "
+                    f"got {t.size}"
+                )
+            if not (t[0] == 0.0 and t[-1] == 1.0 and np.all(np.diff(t) > 0)):
+                raise ValueError("mesh nodes must increase from 0 to 1")
+
+    @property
+    def node_tau(self) -> np.ndarray:
+        """Normalised times of the mesh nodes."""
+        if self.nodes is None:
+            return np.linspace(0.0, 1.0, self.intervals + 1)
+        return np.asarray(self.nodes, dtype=float)
+
+    @property
+    def widths(self) -> np.ndarray:
+        """Normalised widths of the intervals (they sum to 1)."""
+        return np.diff(self.node_tau)
 
     @property
     def n_points(self) -> int:
@@ -46,7 +77,13 @@ class Transcription:
     @property
     def tau(self) -> np.ndarray:
         """Normalised times of the points, from 0 to 1."""
-        return np.linspace(0.0, 1.0, self.n_points)
+        nodes = self.node_tau
+        if self.scheme == "trapezoidal":
+            return nodes
+        out = np.empty(self.n_points)
+        out[::2] = nodes
+        out[1::2] = (nodes[:-1] + nodes[1:]) / 2
+        return out
 
     @property
     def mesh_points(self) -> np.ndarray:
@@ -57,14 +94,16 @@ class Transcription:
     @property
     def quadrature(self) -> np.ndarray:
         """Weights w with ∫₀ᵀ f dt ≈ T Σ_k w_k f_k (they sum to 1)."""
-        n = self.intervals
+        h = self.widths
+        w = np.zeros(self.n_points)
         if self.scheme == "trapezoidal":
-            w = np.full(n + 1, 2.0)
-            w[0] = w[-1] = 1.0
-            return w / (2.0 * n)
-        w = np.append(np.tile([2.0, 4.0], n), 1.0)
-        w[0] = 1.0
-        return w / (6.0 * n)
+            w[:-1] += h / 2
+            w[1:] += h / 2
+            return w
+        w[:-1:2] += h / 6
+        w[1::2] += 4 * h / 6
+        w[2::2] += h / 6
+        return w
 
     def defects(self, x: Any, f: Any, duration: Any) -> Any:
         """Collocation defects, one column per constraint block.
@@ -75,12 +114,47 @@ class Transcription:
         f : their time derivatives at the points [n_x × n_points].
         duration : T [s].
         """
-        h = duration / self.intervals
+        numeric = isinstance(x, np.ndarray)
+
+        def times_h(values: Any) -> Any:
+            """Each column (one per interval) times its width T·Δτ_k."""
+            if numeric:
+                return values * (duration * self.widths)
+            return ca.mtimes(values, ca.diag(ca.DM(self.widths))) * duration
+
         if self.scheme == "trapezoidal":
-            return x[:, 1:] - x[:, :-1] - h / 2 * (f[:, 1:] + f[:, :-1])
+            return x[:, 1:] - x[:, :-1] - times_h(f[:, 1:] + f[:, :-1]) / 2
         i, m, j = slice(0, -1, 2), slice(1, None, 2), slice(2, None, 2)
-        mid = x[:, m] - (x[:, i] + x[:, j]) / 2 - h / 8 * (f[:, i] - f[:, j])
-        simpson = x[:, j] - x[:, i] - h / 6 * (f[:, i] + 4 * f[:, m] + f[:, j])
-        if isinstance(x, np.ndarray):
+        mid = x[:, m] - (x[:, i] + x[:, j]) / 2 - times_h(f[:, i] - f[:, j]) / 8
+        simpson = x[:, j] - x[:, i] - times_h(f[:, i] + 4 * f[:, m] + f[:, j]) / 6
+        if numeric:
             return np.hstack([mid, simpson])
         return ca.horzcat(mid, simpson)
+
+
+def refined_nodes(tr: Transcription, errors: np.ndarray, floor: float = 0.1) -> tuple[float, ...]:
+    """A mesh of as many intervals that spreads the local error evenly over them.
+
+    An interval of width h errs by e ≈ C h^(p+1) (p: :data:`LOCAL_ORDER`), so C(τ)^(1/(p+1))
+    is the density of nodes that makes every interval's error equal (Betts 2010 §4.7).
+    The density is floored at ``floor`` times its mean so that quiet stretches keep some
+    nodes, and the new nodes divide its integral into equal parts.
+
+    Parameters
+    ----------
+    tr : the transcription the errors were measured on.
+    errors : local error of each of its intervals (e.g. the mean absolute difference
+        after integrating the interval from its collocated start).
+    """
+    errors = np.asarray(errors, dtype=float)
+    if errors.shape != (tr.intervals,) or not np.all(np.isfinite(errors)) or errors.min() < 0:
+        raise ValueError(f"need {tr.intervals} finite, non-negative interval errors")
+    h = tr.widths
+    exponent = 1.0 / (LOCAL_ORDER[tr.scheme] + 1)
+    density = np.maximum(errors, 1e-300) ** exponent / h
+    density = np.maximum(density, floor * float(density @ h))
+    cumulative = np.concatenate([[0.0], np.cumsum(density * h)])
+    cumulative /= cumulative[-1]
+    nodes = np.interp(np.linspace(0.0, 1.0, tr.intervals + 1), cumulative, tr.node_tau)
+    nodes[0], nodes[-1] = 0.0, 1.0
+    return tuple(float(t) for t in nodes)

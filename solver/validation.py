@@ -31,12 +31,14 @@ class ValidationResult:
     a [-]); ``by_group`` splits it into ``q``, ``qdot`` and ``a``. Walking is unstable, so
     this difference grows exponentially with any error; ``per_interval`` integrates each
     mesh interval from its collocated start state instead (multiple shooting) and gives
-    the mean absolute difference at the intervals' ends: the transcription's local error.
+    the mean absolute difference at the intervals' ends: the transcription's local error
+    (``interval_differences``, one per interval, in time order).
     """
 
     mean_abs_difference: float
     by_group: dict[str, float]
     per_interval: float
+    interval_differences: np.ndarray
     integrator: str
     steps: int
 
@@ -115,10 +117,12 @@ def validate(
     end, steps = integrate(0.0, duration, x[:, 0])
     diff = np.abs(end - x[:, -1])
     mesh = problem.transcription.mesh_points
-    local = [
-        np.abs(integrate(t[i], t[j], x[:, i])[0] - x[:, j]).mean()
-        for i, j in itertools.pairwise(mesh)
-    ]
+    local = np.array(
+        [
+            np.abs(integrate(t[i], t[j], x[:, i])[0] - x[:, j]).mean()
+            for i, j in itertools.pairwise(mesh)
+        ]
+    )
     nq = lay.n_q
     return ValidationResult(
         mean_abs_difference=float(diff.mean()),
@@ -127,7 +131,8 @@ def validate(
             "qdot": float(diff[nq : 2 * nq].mean()),
             "a": float(diff[2 * nq :].mean()),
         },
-        per_interval=float(np.mean(local)),
+        per_interval=float(local.mean()),
+        interval_differences=local,
         integrator="scipy Radau",
         steps=steps,
     )

@@ -257,3 +257,30 @@ def test_warm_start_carries_over_ipopt_settings_not_meshes(cold: GaitSolution) -
     finer = get_problem(ProblemConfig(intervals=MESH + 2))
     other = guesses.from_solution(finer, cold)
     assert other.lam_x is None and other.states.shape[1] == finer.n_points
+
+
+def test_a_refined_mesh_is_its_own_problem(tmp_path: Path, cold: GaitSolution) -> None:
+    from solver.transcription import refined_nodes
+    from solver.validation import validate
+
+    uniform = get_problem(ProblemConfig(intervals=MESH))
+    local = validate(uniform, cold).interval_differences
+    nodes = refined_nodes(uniform.transcription, local)
+    # Given as a list, stored as a tuple: the configuration stays a cache key.
+    config = ProblemConfig(intervals=MESH, mesh_nodes=list(nodes))  # type: ignore[arg-type]
+    assert config.mesh_nodes == nodes and get_problem(config) is get_problem(config)
+    refined = get_problem(config)
+    np.testing.assert_allclose(refined.transcription.tau, nodes)
+    # A uniform solution is resampled onto it, without multipliers.
+    start = guesses.from_solution(refined, cold)
+    assert start.lam_x is None
+    sol = solve(refined, {"muscle_activity": 1.0}, start, SPEED)
+    assert sol.success and sol.is_walk(), sol.diagnosis()
+    total = sum(sol.weights[k] * sol.criteria[k] for k in CRITERIA) + sol.regularisation
+    assert total == pytest.approx(sol.objective, rel=1e-8)
+    # Saved and reloaded, it warm-starts its own mesh and only that one.
+    back = load_solution(save_solution(sol, tmp_path / "refined.npz"))
+    assert guesses.from_solution(refined, back).lam_x is not None
+    assert guesses.from_solution(uniform, back).lam_x is None
+    # Spreading the local error evenly lowers the worst interval's.
+    assert validate(refined, sol).interval_differences.max() < local.max()

@@ -8,12 +8,19 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from solver.transcription import Transcription
+from solver.transcription import Transcription, refined_nodes
 
 
-def solve_oscillator(scheme: str, intervals: int, duration: float = 2.0) -> np.ndarray:
+def graded(intervals: int) -> tuple[float, ...]:
+    """Nodes crowded towards τ = 0: τ_k = (k/N)^1.5 (a smooth, non-uniform mesh)."""
+    return tuple((np.arange(intervals + 1) / intervals) ** 1.5)
+
+
+def solve_oscillator(
+    scheme: str, intervals: int, duration: float = 2.0, nodes: tuple[float, ...] | None = None
+) -> np.ndarray:
     """x'' = −x, x(0) = 1, x'(0) = 0 by collocation defects alone (a root-finding NLP)."""
-    tr = Transcription(scheme, intervals)
+    tr = Transcription(scheme, intervals, nodes)
     x = ca.MX.sym("x", 2, tr.n_points)
     f = ca.vertcat(x[1, :], -x[0, :])
     g = ca.vertcat(ca.vec(tr.defects(x, f, duration)), x[0, 0] - 1.0, x[1, 0])
@@ -27,21 +34,23 @@ def solve_oscillator(scheme: str, intervals: int, duration: float = 2.0) -> np.n
     return np.asarray(sol["x"]).reshape((2, tr.n_points), order="F")
 
 
+@pytest.mark.parametrize("mesh", ["uniform", "graded"])
 @pytest.mark.parametrize(("scheme", "order"), [("trapezoidal", 2), ("hermite_simpson", 4)])
-def test_observed_order_of_accuracy(scheme: str, order: int) -> None:
+def test_observed_order_of_accuracy(scheme: str, order: int, mesh: str) -> None:
     errors = []
     for n in (8, 16, 32):
-        x = solve_oscillator(scheme, n)
+        x = solve_oscillator(scheme, n, nodes=graded(n) if mesh == "graded" else None)
         errors.append(abs(x[0, -1] - math.cos(2.0)))
     observed = [math.log2(errors[i] / errors[i + 1]) for i in range(2)]
     assert observed[-1] == pytest.approx(order, abs=0.3), observed
 
 
+@pytest.mark.parametrize("mesh", ["uniform", "graded"])
 @pytest.mark.parametrize(("scheme", "order"), [("trapezoidal", 2), ("hermite_simpson", 4)])
-def test_quadrature_order(scheme: str, order: int) -> None:
+def test_quadrature_order(scheme: str, order: int, mesh: str) -> None:
     errs = []
     for n in (8, 16):
-        tr = Transcription(scheme, n)
+        tr = Transcription(scheme, n, graded(n) if mesh == "graded" else None)
         t = tr.tau * math.pi
         errs.append(abs(math.pi * float(np.sin(t) @ tr.quadrature) - 2.0))
     assert math.log2(errs[0] / errs[1]) == pytest.approx(order, abs=0.2)
@@ -59,3 +68,35 @@ def test_bad_transcription_rejected() -> None:
         Transcription("euler", 10)
     with pytest.raises(ValueError, match="intervals"):
         Transcription("trapezoidal", 1)
+    with pytest.raises(ValueError, match="needs 4 nodes"):
+        Transcription("trapezoidal", 3, (0.0, 0.5, 1.0))
+    with pytest.raises(ValueError, match="increase from 0 to 1"):
+        Transcription("trapezoidal", 2, (0.0, 0.7, 0.6))
+    with pytest.raises(ValueError, match="increase from 0 to 1"):
+        Transcription("trapezoidal", 2, (0.1, 0.5, 1.0))
+
+
+def test_non_uniform_points_and_weights() -> None:
+    tr = Transcription("hermite_simpson", 2, (0.0, 0.25, 1.0))
+    np.testing.assert_allclose(tr.tau, [0.0, 0.125, 0.25, 0.625, 1.0])
+    # Simpson on each interval: h/6, 4h/6, (h + h')/6, 4h'/6, h'/6 with h = 1/4, h' = 3/4.
+    np.testing.assert_allclose(tr.quadrature, [1 / 24, 1 / 6, 1 / 6, 1 / 2, 1 / 8])
+    trap = Transcription("trapezoidal", 2, (0.0, 0.25, 1.0))
+    np.testing.assert_allclose(trap.quadrature, [1 / 8, 1 / 2, 3 / 8])
+
+
+def test_refined_nodes_equidistribute_the_local_error() -> None:
+    uniform = Transcription("trapezoidal", 2)
+    # By hand: e = C h³ with h = 1/2, errors 8ε and ε → node densities C^(1/3) ∝ 2 : 1,
+    # cumulative 0, 2/3, 1; the new middle node is where it reaches 1/2: τ = 3/8.
+    np.testing.assert_allclose(refined_nodes(uniform, np.array([8e-4, 1e-4])), [0, 0.375, 1])
+    # Equal errors on equal intervals leave the mesh as it is.
+    even = Transcription("hermite_simpson", 4)
+    np.testing.assert_allclose(refined_nodes(even, np.full(4, 3e-5)), even.node_tau)
+    # An interval without error keeps a floor of nodes rather than vanishing.
+    nodes = refined_nodes(even, np.array([1.0, 0.0, 0.0, 0.0]))
+    assert np.all(np.diff(nodes) > 0) and nodes[1] < 0.25
+    with pytest.raises(ValueError, match="need 4 finite"):
+        refined_nodes(even, np.array([1.0, np.nan, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="need 4 finite"):
+        refined_nodes(even, np.ones(3))

@@ -44,20 +44,22 @@ def test_transcription_error_shrinks_with_the_mesh() -> None:
 
 
 @pytest.mark.slow
-def test_validate_command_runs_the_papers_problem_with_both_schemes(
+def test_validate_command_runs_the_papers_problem_with_both_schemes_and_meshes(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    argv = ["validate", "--mesh", "12", "--scheme", "trapezoidal,hermite_simpson", "--json"]
-    assert main(argv) == 0
+    schemes = "trapezoidal,hermite_simpson"
+    assert main(["validate", "--mesh", "12", "--scheme", schemes, "--refine", "--json"]) == 0
     out = capsys.readouterr().out
     rows = json.loads(out[out.index("[") :])
-    assert [(r["scheme"], r["intervals"]) for r in rows] == [
-        ("trapezoidal", 12),
-        ("hermite_simpson", 12),
+    assert [(r["scheme"], r["intervals"], r["mesh"]) for r in rows] == [
+        ("trapezoidal", 12, "uniform"),
+        ("trapezoidal", 12, "refined"),
+        ("hermite_simpson", 12, "uniform"),
+        ("hermite_simpson", 12, "refined"),
     ]
     assert all(r["status"] == "Solve_Succeeded" for r in rows)
     # Hermite–Simpson's local error is of higher order: smaller on the same mesh.
-    assert rows[1]["per_interval_difference"] < rows[0]["per_interval_difference"] / 2
+    assert rows[2]["per_interval_difference"] < rows[0]["per_interval_difference"] / 2
     assert "constraint violation ≤ 1e-06" in out
 
 

@@ -103,6 +103,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=1e-6,
         help="largest scaled constraint violation of the solutions (default 1e-6)",
     )
+    val.add_argument(
+        "--refine",
+        action="store_true",
+        help="also solve each mesh again with its nodes moved to spread the local error evenly",
+    )
     val.add_argument("--normative", default=None, help="normative set (guess)")
     val.add_argument("--json", action="store_true", help="also print the rows as JSON")
     val.set_defaults(run=_run_validate)

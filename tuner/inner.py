@@ -8,6 +8,7 @@ targets from its means and SDs (:mod:`tuner.tracking`).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -221,6 +222,7 @@ def cli_solve(args: argparse.Namespace) -> int:
 
 
 def cli_validate(args: argparse.Namespace) -> int:
+    from solver.transcription import refined_nodes
     from solver.validation import validate
 
     meshes = [int(m) for m in str(args.mesh).split(",") if m.strip()]
@@ -236,38 +238,52 @@ def cli_validate(args: argparse.Namespace) -> int:
     rows: list[dict[str, Any]] = []
     print(f"constraint violation ≤ {args.constraint_tolerance:g} (scaled)")
     print(
-        f"{'scheme':<16} {'intervals':>9} {'status':<22} {'objective':>12} "
+        f"{'scheme':<16} {'intervals':>9} {'mesh':<8} {'status':<22} {'objective':>12} "
         f"{'end-state diff':>15} {'q':>9} {'qdot':>9} {'a':>9} {'per interval':>13} "
         f"{'solve s':>8}"
     )
+
+    def solve_and_validate(
+        config: ProblemConfig, start: GaitSolution | None
+    ) -> tuple[GaitSolution, np.ndarray]:
+        problem = get_problem(config)
+        guess = guesses.from_solution(problem, start) if start is not None else None
+        solution = run(config, SolveRequest(weights, args.speed), normative, guess)
+        result = validate(problem, solution)
+        mesh = "uniform" if config.mesh_nodes is None else "refined"
+        rows.append(
+            {
+                "scheme": config.scheme,
+                "intervals": config.intervals,
+                "mesh": mesh,
+                "status": solution.status,
+                "objective": solution.objective,
+                "end_state_difference": result.mean_abs_difference,
+                "per_interval_difference": result.per_interval,
+                **result.by_group,
+            }
+        )
+        print(
+            f"{config.scheme:<16} {config.intervals:9d} {mesh:<8} {solution.status:<22} "
+            f"{solution.objective:12.6g} {result.mean_abs_difference:15.4g} "
+            f"{result.by_group['q']:9.3g} {result.by_group['qdot']:9.3g} "
+            f"{result.by_group['a']:9.3g} {result.per_interval:13.3g} "
+            f"{solution.wall_time_s:8.1f}",
+            flush=True,
+        )
+        return solution, result.interval_differences
+
     for scheme in schemes:
         previous: GaitSolution | None = None
         for mesh in meshes:
             config = configs[scheme, mesh]
-            problem = get_problem(config)
             # Each finer mesh starts from the coarser solution, resampled (mesh refinement).
-            start = guesses.from_solution(problem, previous) if previous is not None else None
-            solution = run(config, SolveRequest(weights, args.speed), normative, start)
+            solution, local = solve_and_validate(config, previous)
             previous = solution
-            result = validate(problem, solution)
-            rows.append(
-                {
-                    "scheme": scheme,
-                    "intervals": mesh,
-                    "status": solution.status,
-                    "objective": solution.objective,
-                    "end_state_difference": result.mean_abs_difference,
-                    "per_interval_difference": result.per_interval,
-                    **result.by_group,
-                }
-            )
-            print(
-                f"{scheme:<16} {mesh:9d} {solution.status:<22} {solution.objective:12.6g} "
-                f"{result.mean_abs_difference:15.4g} {result.by_group['q']:9.3g} "
-                f"{result.by_group['qdot']:9.3g} {result.by_group['a']:9.3g} "
-                f"{result.per_interval:13.3g} {solution.wall_time_s:8.1f}",
-                flush=True,
-            )
+            if args.refine:
+                # As many intervals again, placed so that each errs about equally.
+                nodes = refined_nodes(get_problem(config).transcription, local)
+                solve_and_validate(dataclasses.replace(config, mesh_nodes=nodes), solution)
     if args.json:
         print(json.dumps(rows, indent=1))
     return 0 if all(math.isfinite(r["end_state_difference"]) for r in rows) else 1

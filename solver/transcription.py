@@ -67,6 +67,10 @@ class Transcription:
     @property
     def widths(self) -> np.ndarray:
         """Normalised widths of the intervals (they sum to 1)."""
+        if self.nodes is None:
+            # Exactly 1/N (differences of linspace are off in the last bit), so that a
+            # uniform mesh gives the same NLP to the bit as before meshes could vary.
+            return np.full(self.intervals, 1.0 / self.intervals)
         return np.diff(self.node_tau)
 
     @property

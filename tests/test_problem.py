@@ -267,7 +267,7 @@ def test_a_refined_mesh_is_its_own_problem(tmp_path: Path, cold: GaitSolution) -
     local = validate(uniform, cold).interval_differences
     nodes = refined_nodes(uniform.transcription, local)
     # Given as a list, stored as a tuple: the configuration stays a cache key.
-    config = ProblemConfig(intervals=MESH, mesh_nodes=list(nodes))  # type: ignore[arg-type]
+    config = ProblemConfig(intervals=MESH, mesh_nodes=list(nodes))
     assert config.mesh_nodes == nodes and get_problem(config) is get_problem(config)
     refined = get_problem(config)
     np.testing.assert_allclose(refined.transcription.tau, nodes)

@@ -13,7 +13,7 @@
 - :func:`from_solution`: a previous solution, resampled to this problem's points, with
   its IPOPT multipliers when the problem is the same (warm start).
 - :func:`closest_solution`: of several solved gaits, the one to warm-start new weights
-  from.
+  from, by :func:`objective_under` (a gait's objective under other weights).
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from solver import skeleton
+from solver.criteria import CRITERIA, typical_size, validate_weights
 from solver.problem import NLP_FIELDS, BuiltProblem, Guess, config_dict
 from solver.solution import GaitSolution
 
@@ -157,31 +158,94 @@ def from_solution(problem: BuiltProblem, solution: GaitSolution) -> Guess:
     return Guess(x, u, duration, speed)
 
 
-def closest_solution(pool: Sequence[GaitSolution], weights: Mapping[str, float]) -> GaitSolution:
-    """The solved gait that scores best under ``weights``: where to warm-start them from.
+def objective_under(
+    criteria: Mapping[str, float],
+    regularisation: float,
+    solved_weights: Mapping[str, float],
+    weights: Mapping[str, float],
+) -> float:
+    """A solved gait's objective under other weights, in those weights' units.
 
-    A solution keeps its unweighted criteria, so its objective under the new weights,
-    Σ wᵢ Jᵢ plus the fixed regularisation, costs nothing to compute. The lowest is the
-    candidate nearest the new optimum in the measure IPOPT descends. At 50 intervals,
-    over 20 seeded weight vectors, warm starts from it took a median of 85 iterations,
-    against 114 from the candidate with the nearest mix of weights.
+    The NLP minimises Σ wᵢJᵢ / Σ wᵢsᵢ + reg (sᵢ: :data:`solver.criteria.TYPICAL`) and
+    reports the regularisation multiplied back by its own Σ wᵢsᵢ, so a stored
+    regularisation is in the units of the weights it was solved with. Rescaled to the new
+    weights' units the result is Σ w'ᵢJᵢ + reg · Σ w'ᵢsᵢ / Σ wᵢsᵢ, which scales with
+    ``weights``: multiplying them all by c multiplies every candidate's value by c, so
+    the ranking does not change.
+
+    Parameters
+    ----------
+    criteria : the gait's unweighted criteria by key (units of :mod:`solver.criteria`).
+    regularisation : its reported regularisation, in the units of ``solved_weights``.
+    solved_weights : the weights it was solved with, by key (missing keys weigh 0).
+    weights : the new weights, by key (missing keys weigh 0).
+
+    Returns
+    -------
+    float
+        Σ w'ᵢJᵢ + the rescaled regularisation, in the units of Σ w'ᵢJᵢ.
 
     Raises
     ------
     ValueError
-        An empty pool, or a weight for a criterion the solutions do not report.
+        Invalid weights (see :func:`solver.criteria.validate_weights`), or a weight for
+        a criterion that ``criteria`` does not report.
+    """
+    old = validate_weights(dict(solved_weights))
+    new = validate_weights(dict(weights))
+    missing = sorted(k for k, w in new.items() if w and k not in criteria)
+    if missing:
+        raise ValueError(f"weights for criteria the solution does not report: {missing}")
+    terms = sum(w * criteria[k] for k, w in new.items() if w)
+    size_old = typical_size([old[k] for k in CRITERIA])
+    size_new = typical_size([new[k] for k in CRITERIA])
+    return float(terms + regularisation / size_old * size_new)
+
+
+def closest_solution(
+    pool: Sequence[GaitSolution],
+    weights: Mapping[str, float],
+    *,
+    problem: BuiltProblem | None = None,
+) -> GaitSolution:
+    """The solved gait that scores best under ``weights``: where to warm-start them from.
+
+    A solution keeps its unweighted criteria, so its objective under the new weights
+    (:func:`objective_under`) costs nothing to compute. The lowest is the candidate
+    nearest the new optimum in the measure IPOPT descends. At 50 intervals, over 20
+    seeded weight vectors, warm starts from it took a median of 85 iterations, against
+    114 from the candidate with the nearest mix of weights (measured when the
+    regularisation was still added in the solved weights' units).
+
+    Parameters
+    ----------
+    pool : solved gaits; unconverged ones are passed over (their criteria describe no
+        optimum).
+    weights : the new weights, by key.
+    problem : when given, gaits of another NLP than ``problem``'s are passed over too.
+
+    Raises
+    ------
+    ValueError
+        An empty pool, no converged gait (of ``problem``'s NLP) in it, or invalid weights.
     """
     if not pool:
         raise ValueError("no solved gait to warm-start from")
-    unknown = sorted(k for k, w in weights.items() if w and k not in pool[0].criteria)
-    if unknown:
-        raise ValueError(f"the solutions do not report the criteria {unknown}")
-
-    def objective(solution: GaitSolution) -> float:
-        terms = sum(w * solution.criteria[k] for k, w in weights.items() if w)
-        return float(terms + solution.regularisation)
-
-    return min(pool, key=objective)
+    converged = [s for s in pool if s.success]
+    if not converged:
+        raise ValueError(f"none of the {len(pool)} solved gaits converged")
+    candidates = converged
+    if problem is not None:
+        candidates = [s for s in converged if _same_problem(problem, s)]
+        if not candidates:
+            raise ValueError(
+                f"none of the {len(converged)} converged gaits is of this problem's NLP "
+                f"({', '.join(f'{k}={getattr(problem.config, k)!r}' for k in NLP_FIELDS)})"
+            )
+    return min(
+        candidates,
+        key=lambda s: objective_under(s.criteria, s.regularisation, s.weights, weights),
+    )
 
 
 def _same_problem(problem: BuiltProblem, solution: GaitSolution) -> bool:

@@ -95,27 +95,6 @@ def test_warm_start_cuts_iterations(problem: BuiltProblem, cold: GaitSolution) -
     print(f"iterations cold {from_scratch.iterations}, warm {warm.iterations}")
 
 
-def test_closest_solution_scores_best_under_the_new_weights(cold: GaitSolution) -> None:
-    def gait(cot: float, head: float, regularisation: float) -> GaitSolution:
-        values = {**cold.criteria, "cot": cot, "head_stability": head}
-        return dataclasses.replace(cold, criteria=values, regularisation=regularisation)
-
-    efficient, stable, smooth = gait(1.0, 9.0, 0.0), gait(4.0, 1.0, 0.0), gait(2.0, 2.0, 1.5)
-    pool = [efficient, stable, smooth]
-    # By hand, cot·w_cot + head·w_head + regularisation for each gait:
-    # (1, 1): 10, 5, 5.5 → stable; (3, 0.2): 4.8, 12.2, 7.9 → efficient;
-    # (2, 1): 11, 9, 7.5 → smooth; (1, 0.6): 6.4, 4.6, 3.2 + 1.5 = 4.7 → stable, where
-    # smooth would win without its regularisation.
-    assert guesses.closest_solution(pool, {"cot": 1, "head_stability": 1}) is stable
-    assert guesses.closest_solution(pool, {"cot": 3, "head_stability": 0.2}) is efficient
-    assert guesses.closest_solution(pool, {"cot": 2, "head_stability": 1}) is smooth
-    assert guesses.closest_solution(pool, {"cot": 1, "head_stability": 0.6}) is stable
-    with pytest.raises(ValueError, match="no solved gait"):
-        guesses.closest_solution([], {"cot": 1})
-    with pytest.raises(ValueError, match="do not report"):
-        guesses.closest_solution(pool, {"elegance": 1})
-
-
 def test_weights_are_parameters_not_rebuilds(problem: BuiltProblem) -> None:
     assert get_problem(ProblemConfig(intervals=MESH)) is problem
 

@@ -11,8 +11,9 @@ Direct collocation of the muscle-driven planar model (CasADi + IPOPT):
 - cost Σ wᵢ Jᵢ over :data:`solver.criteria.CRITERIA` plus a small fixed regularisation.
 
 **Build once, solve many.** The weights, the imposed speed and the tracking targets are
-NLP parameters: a :class:`BuiltProblem` (cached by its :class:`ProblemConfig`) is solved
-again with new weights without rebuilding.
+NLP parameters: a :class:`BuiltProblem` (built once per NLP, :data:`NLP_FIELDS`) is solved
+again with new weights without rebuilding; configurations that differ only in IPOPT's
+settings (:data:`IPOPT_FIELDS`, per-trial budgets) share that build.
 
 **Derivatives.** The NLP is written affine in the per-point values ψ of
 :mod:`solver.pointwise`; IPOPT gets its gradient, Jacobian and Lagrangian Hessian
@@ -28,7 +29,7 @@ import functools
 import json
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import casadi as ca
@@ -76,7 +77,8 @@ CONSTRAINT_TOLERANCE = 1e-4
 
 @dataclass(frozen=True)
 class ProblemConfig:
-    """Everything that shapes the NLP (and so its cache key).
+    """Everything that shapes the NLP (:data:`NLP_FIELDS`, the key of its build) and how
+    IPOPT solves it (:data:`IPOPT_FIELDS`, and ``retry``).
 
     Attributes
     ----------
@@ -91,6 +93,7 @@ class ProblemConfig:
     constraint_tolerance : IPOPT ``constr_viol_tol``, the largest (scaled) constraint
         violation of a solution; smaller ones are not reported as a failure's cause.
     max_iterations : IPOPT ``max_iter`` (per attempt).
+    max_wall_time_s : IPOPT ``max_wall_time`` [s] (per attempt), ``None`` for no limit.
     retry : retry a failed solve once with the ``fallback`` strategy (:data:`STRATEGIES`).
     ipopt_options : further IPOPT options as (name, value) pairs (names without the
         ``ipopt.`` prefix); they override the defaults.
@@ -105,6 +108,7 @@ class ProblemConfig:
     tolerance: float = 1e-4
     constraint_tolerance: float = CONSTRAINT_TOLERANCE
     max_iterations: int = 2000
+    max_wall_time_s: float | None = None
     retry: bool = True
     ipopt_options: tuple[tuple[str, str | float | int], ...] = ()
 
@@ -117,6 +121,14 @@ class ProblemConfig:
             raise ValueError(f"speed mode must be one of {SPEED_MODES}, got {self.speed_mode!r}")
         if not (self.tolerance > 0 and self.constraint_tolerance > 0 and self.max_iterations > 0):
             raise ValueError("tolerance, constraint_tolerance and max_iterations must be positive")
+        if self.max_wall_time_s is not None and not (
+            isinstance(self.max_wall_time_s, (int, float))
+            and math.isfinite(self.max_wall_time_s)
+            and self.max_wall_time_s > 0
+        ):
+            raise ValueError(
+                f"max_wall_time_s must be positive and finite or None, got {self.max_wall_time_s!r}"
+            )
 
 
 #: The fields of :class:`ProblemConfig` that shape the NLP's variables and constraints (the
@@ -129,6 +141,18 @@ NLP_FIELDS = (
     "metabolic_model",
     "model_path",
 )
+#: The fields of :class:`ProblemConfig` that are IPOPT's options: the key of a solver
+#: variant (:meth:`BuiltProblem.solver`), shared by every configuration of one NLP.
+IPOPT_FIELDS = (
+    "tolerance",
+    "constraint_tolerance",
+    "max_iterations",
+    "max_wall_time_s",
+    "ipopt_options",
+)
+#: IPOPT variants kept per NLP (the most recently used): one kept after a solve at 50
+#: intervals holds about 10 MiB, and per-trial budgets may make every trial's unique.
+SOLVER_VARIANTS_KEPT = 6
 
 
 @dataclass(frozen=True)
@@ -164,7 +188,11 @@ class Guess:
 
 @dataclass
 class BuiltProblem:
-    """A built NLP with its solvers and the layout needed to read its solutions."""
+    """A built NLP with its solvers and the layout needed to read its solutions.
+
+    ``config`` is the configuration asked for; every :class:`BuiltProblem` of one NLP
+    (:func:`get_problem`) shares the other fields, the solver variants included.
+    """
 
     config: ProblemConfig
     model: Model
@@ -192,27 +220,29 @@ class BuiltProblem:
     plain_nlp: ca.Function
     compiled: bool
     build_time_s: float
-    _solvers: dict[str, ca.Function] = field(default_factory=dict)
+    #: The node function mapped over the points (built once, used by every solve).
+    node_at_points: ca.Function
+    #: IPOPT variants by (strategy, IPOPT settings), least recently used first.
+    _solvers: dict[tuple[Any, ...], ca.Function] = field(default_factory=dict)
 
     @property
     def n_points(self) -> int:
         return self.transcription.n_points
-
-    @functools.cached_property
-    def node_at_points(self) -> ca.Function:
-        """The node function mapped over the points (built once, used by every solve)."""
-        return self.node.map(self.n_points)
 
     def solver(self, strategy: str) -> ca.Function:
         """IPOPT on this NLP with one of :data:`STRATEGIES`: ``cold`` (adaptive μ),
         ``warm`` (keeps the initial point and multipliers), ``fallback`` (monotone μ, the
         second attempt after a failure).
 
-        The variants share the problem's derivative Functions (built once, small).
+        The variants share the problem's derivative Functions (built once, small) and are
+        kept by strategy and :data:`IPOPT_FIELDS` for every configuration of this NLP
+        (the :data:`SOLVER_VARIANTS_KEPT` most recently used).
         """
         if strategy not in STRATEGIES:
             raise ValueError(f"unknown solver strategy {strategy!r}; known: {STRATEGIES}")
-        if strategy not in self._solvers:
+        key = (strategy, *(getattr(self.config, k) for k in IPOPT_FIELDS))
+        found = self._solvers.pop(key, None)
+        if found is None:
             opts: dict[str, Any] = {
                 "ipopt.tol": self.config.tolerance,
                 "ipopt.constr_viol_tol": self.config.constraint_tolerance,
@@ -233,6 +263,8 @@ class BuiltProblem:
                 "calc_lam_p": False,
                 **self.derivatives,
             }
+            if self.config.max_wall_time_s is not None:
+                opts["ipopt.max_wall_time"] = float(self.config.max_wall_time_s)
             if strategy == "fallback":
                 opts["ipopt.mu_strategy"] = "monotone"
             if strategy == "warm":
@@ -245,8 +277,12 @@ class BuiltProblem:
                     }
                 )
             opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
-            self._solvers[strategy] = ca.nlpsol("gait", "ipopt", self.nlp, opts)
-        return self._solvers[strategy]
+            found = ca.nlpsol("gait", "ipopt", self.nlp, opts)
+        # Re-inserted last, so that the first is the least recently used.
+        self._solvers[key] = found
+        while len(self._solvers) > SOLVER_VARIANTS_KEPT:
+            del self._solvers[next(iter(self._solvers))]
+        return found
 
     # --- packing -------------------------------------------------------------------
     def pack(self, guess: Guess) -> np.ndarray:
@@ -685,6 +721,7 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
         plain_nlp=plain_nlp,
         compiled=compiled,
         build_time_s=time.perf_counter() - t0,
+        node_at_points=kernel.node.map(n),
     )
 
 
@@ -694,10 +731,26 @@ def config_dict(config: ProblemConfig) -> dict[str, Any]:
     return data
 
 
-@functools.lru_cache(maxsize=8)
+def nlp_config(config: ProblemConfig) -> ProblemConfig:
+    """``config``'s NLP (:data:`NLP_FIELDS`) with IPOPT's settings at their defaults."""
+    return ProblemConfig(**{k: getattr(config, k) for k in NLP_FIELDS})
+
+
+#: NLPs kept built (the most recently used): one at 50 intervals takes about 130 MiB.
+BUILDS_KEPT = 4
+
+
+@functools.lru_cache(maxsize=BUILDS_KEPT)
+def _built(nlp: ProblemConfig) -> BuiltProblem:
+    return build_problem(nlp)
+
+
 def get_problem(config: ProblemConfig) -> BuiltProblem:
-    """The built problem of ``config``, built on first use and kept for the process."""
-    return build_problem(config)
+    """The built problem of ``config``: its NLP is built on first use and kept for the
+    process (:data:`BUILDS_KEPT` of them); configurations that differ only in IPOPT's
+    settings get a :class:`BuiltProblem` of their own ``config`` sharing that build."""
+    built = _built(nlp_config(config))
+    return built if built.config == config else replace(built, config=config)
 
 
 def check_speed(speed_m_s: float) -> float:

@@ -11,9 +11,19 @@ import numpy as np
 import pytest
 
 from solver import guess as guesses
+from solver import problem as problem_module
 from solver.criteria import CRITERIA
 from solver.export import export_grf, export_states
-from solver.problem import BuiltProblem, ProblemConfig, get_problem, mirror_matrices, solve
+from solver.problem import (
+    IPOPT_FIELDS,
+    NLP_FIELDS,
+    SOLVER_VARIANTS_KEPT,
+    BuiltProblem,
+    ProblemConfig,
+    get_problem,
+    mirror_matrices,
+    solve,
+)
 from solver.solution import GaitSolution, load_solution, save_solution
 from tuner.inner import parse_speed, parse_weights
 from tuner.normative import load_normative
@@ -99,6 +109,54 @@ def test_weights_are_parameters_not_rebuilds(problem: BuiltProblem) -> None:
     assert get_problem(ProblemConfig(intervals=MESH)) is problem
 
 
+def test_ipopt_settings_share_one_build(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Per-trial budgets: the same NLP with another iteration or wall-time cap is not
+    rebuilt, and each cap reaches IPOPT (so the solver variants are not mixed up)."""
+    base = get_problem(ProblemConfig(intervals=MESH))
+    builds: list[ProblemConfig] = []
+    real = problem_module.build_problem
+
+    def counted(config: ProblemConfig) -> BuiltProblem:
+        builds.append(config)
+        return real(config)
+
+    monkeypatch.setattr(problem_module, "build_problem", counted)
+    capped_config = ProblemConfig(intervals=MESH, max_iterations=1, retry=False)
+    timed_config = ProblemConfig(intervals=MESH, max_wall_time_s=1e-6, retry=False)
+    capped, timed = get_problem(capped_config), get_problem(timed_config)
+    assert capped.config == capped_config and timed.config == timed_config
+    for variant in (capped, timed):
+        assert variant.nlp is base.nlp and variant.derivatives is base.derivatives
+        assert variant._solvers is base._solvers
+    guess = guesses.from_kinematics(base, kinematic_curves(load_normative()), SPEED)
+    weights = {"muscle_activity": 1.0}
+    default = solve(base, weights, guess, SPEED)
+    one = solve(capped, weights, guess, SPEED)
+    out_of_time = solve(timed, weights, guess, SPEED)
+    again = solve(base, weights, guess, SPEED)
+    assert (one.status, one.success, one.iterations) == ("Maximum_Iterations_Exceeded", False, 1)
+    assert (out_of_time.status, out_of_time.success) == ("Maximum_WallTime_Exceeded", False)
+    assert default.success and again.success and again.iterations == default.iterations
+    assert builds == []
+
+
+def test_solver_variants_are_bounded() -> None:
+    def cold(cap: int) -> object:
+        return get_problem(ProblemConfig(intervals=MESH, max_iterations=cap)).solver("cold")
+
+    made = [cold(100 + i) for i in range(SOLVER_VARIANTS_KEPT + 2)]
+    assert len(get_problem(ProblemConfig(intervals=MESH))._solvers) == SOLVER_VARIANTS_KEPT
+    # The most recent is kept (the same Function); the oldest was dropped (made anew).
+    assert cold(100 + SOLVER_VARIANTS_KEPT + 1) is made[-1]
+    assert cold(100) is not made[0]
+
+
+def test_every_setting_is_the_nlps_or_ipopts() -> None:
+    names = {f.name for f in dataclasses.fields(ProblemConfig)}
+    assert names == set(NLP_FIELDS) | set(IPOPT_FIELDS) | {"retry"}
+    assert not set(NLP_FIELDS) & set(IPOPT_FIELDS)
+
+
 def test_save_load_lossless(tmp_path: Path, problem: BuiltProblem, cold: GaitSolution) -> None:
     path = save_solution(cold, tmp_path / "s.npz")
     back = load_solution(path)
@@ -157,6 +215,9 @@ def test_bad_configuration_rejected() -> None:
         ProblemConfig(speed_mode="fast")
     with pytest.raises(ValueError, match="intervals"):
         ProblemConfig(intervals=0)
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="max_wall_time_s"):
+            ProblemConfig(max_wall_time_s=bad)
 
 
 def test_tracking_weight_needs_targets(problem: BuiltProblem) -> None:

@@ -36,7 +36,7 @@ import casadi as ca
 import numpy as np
 
 from solver import codegen, criteria
-from solver.model import Model, load_model
+from solver.model import Model, load_model, model_content_hash
 from solver.node import layout
 from solver.pointwise import PointKernel, point_kernel
 from solver.solution import (
@@ -45,6 +45,7 @@ from solver.solution import (
     GaitSolution,
     Violation,
     assemble_full_cycle,
+    code_version,
     mirror_indices,
 )
 from solver.transcription import Transcription
@@ -73,6 +74,19 @@ MAX_PENETRATION_M = 0.03
 # transcription's own error (2e-3 per interval at 50 intervals). 1e-6 made warm solves
 # wander on a flat optimum: median 85 → 68 iterations, 20 weight vectors at 50 intervals.
 CONSTRAINT_TOLERANCE = 1e-4
+
+
+class NonFiniteSolutionError(ArithmeticError):
+    """IPOPT returned a point with non-finite variables or criteria: no gait to build.
+
+    A result of the solve (the tuner classifies it), not bad input. Carries IPOPT's
+    ``status`` and the ``iterations`` of all attempts.
+    """
+
+    def __init__(self, status: str, iterations: int) -> None:
+        super().__init__(f"IPOPT returned a non-finite point ({status}, {iterations} iterations)")
+        self.status = status
+        self.iterations = iterations
 
 
 @dataclass(frozen=True)
@@ -222,6 +236,8 @@ class BuiltProblem:
     build_time_s: float
     #: The node function mapped over the points (built once, used by every solve).
     node_at_points: ca.Function
+    #: SHA-256 of the model file's content when built (:func:`model_content_hash`).
+    model_hash: str
     #: IPOPT variants by (strategy, IPOPT settings), least recently used first.
     _solvers: dict[tuple[Any, ...], ca.Function] = field(default_factory=dict)
 
@@ -480,6 +496,7 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     expressions' own (cheap, exact) derivatives with the kernel's, evaluated per point.
     """
     t0 = time.perf_counter()
+    model_hash = model_content_hash(config.model_path)
     model = load_model(config.model_path)
     tr = Transcription(config.scheme, config.intervals, config.mesh_nodes)
     lay = layout(model)
@@ -722,6 +739,7 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
         compiled=compiled,
         build_time_s=time.perf_counter() - t0,
         node_at_points=kernel.node.map(n),
+        model_hash=model_hash,
     )
 
 
@@ -855,6 +873,8 @@ def solve(
     w = np.asarray(result["x"]).ravel()
     g = np.asarray(result["g"]).ravel()
     terms = np.asarray(problem.terms(w, p)).ravel()
+    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(terms))):
+        raise NonFiniteSolutionError(attempts[-1].status, sum(a.iterations for a in attempts))
     values = {k: float(terms[i]) for i, k in enumerate(criteria.CRITERIA)}
     size = float(terms[-1])
     cycle, activations, torques = _full_cycle(problem, w, speed_m_s)
@@ -886,6 +906,8 @@ def solve(
         primal_infeasibility=_last(stats, "inf_pr"),
         dual_infeasibility=_last(stats, "inf_du"),
         attempts=tuple(attempts),
+        model_hash=problem.model_hash,
+        code_version=code_version(),
     )
 
 

@@ -19,6 +19,7 @@ from solver.solution import (
 )
 from tuner.cli import main
 from tuner.evaluation import (
+    NotAWalkError,
     evaluate,
     heel_strike_time,
     model_signals,
@@ -118,9 +119,9 @@ def test_heel_strike_ignores_a_bounce_in_stance() -> None:
 
 def test_heel_strike_needs_contact_and_swing() -> None:
     t = np.linspace(0.0, 1.0, 11)
-    with pytest.raises(ValueError, match="never reaches"):
+    with pytest.raises(NotAWalkError, match="never reaches"):
         heel_strike_time(t, np.zeros(11), 0.02)
-    with pytest.raises(ValueError, match="never falls below"):
+    with pytest.raises(NotAWalkError, match="never falls below"):
         heel_strike_time(t, np.ones(11), 0.02)
 
 

@@ -43,6 +43,52 @@ def _run_validate(args: argparse.Namespace) -> int:
     return cli_validate(args)
 
 
+def _run_tune(args: argparse.Namespace) -> int:
+    from tuner.worker import cli_tune
+
+    return cli_tune(args)
+
+
+def _run_worker(args: argparse.Namespace) -> int:
+    from tuner.worker import cli_worker
+
+    return cli_worker(args)
+
+
+def _run_report(args: argparse.Namespace) -> int:
+    from tuner.report import cli_report
+
+    return cli_report(args)
+
+
+def _run_dashboard(args: argparse.Namespace) -> int:
+    from tuner.report import cli_dashboard
+
+    return cli_dashboard(args)
+
+
+# Kept here, not imported from tuner.storage, so that `gaittune --help` stays instant.
+DEFAULT_STORAGE = "sqlite:///gaittune.db"
+
+
+def _storage_options(parser: argparse.ArgumentParser, *, heartbeat: bool = True) -> None:
+    parser.add_argument(
+        "--storage",
+        default=DEFAULT_STORAGE,
+        help=f"sqlite:///FILE.db, postgresql://…, or a journal FILE (default {DEFAULT_STORAGE})",
+    )
+    if heartbeat:
+        parser.add_argument(
+            "--heartbeat-interval", type=int, default=10, help="seconds between heartbeats"
+        )
+        parser.add_argument(
+            "--grace-period",
+            type=int,
+            default=60,
+            help="seconds without a heartbeat before a trial is stale and retried",
+        )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="gaittune",
@@ -118,6 +164,41 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--plot", default=None, help="write a figure (.png or .svg)")
     ev.add_argument("--json", action="store_true", help="print the metrics as JSON")
     ev.set_defaults(run=_run_evaluate)
+
+    tune = commands.add_parser("tune", help="create or resume a study and run its workers")
+    tune.add_argument("study", help="the study definition (YAML)")
+    tune.add_argument("--trials", type=int, default=None, help="trial budget (overrides the file)")
+    tune.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    tune.add_argument(
+        "--artifacts", default=None, help="artifact folder (default: beside the storage file)"
+    )
+    _storage_options(tune)
+    tune.set_defaults(run=_run_tune)
+
+    work = commands.add_parser("worker", help="join a study's workers (any terminal or machine)")
+    work.add_argument("--study", default=None, help="study name (default: the only one)")
+    work.add_argument("--index", type=int, default=0, help=argparse.SUPPRESS)
+    _storage_options(work)
+    work.set_defaults(run=_run_worker)
+
+    rep = commands.add_parser("report", help="write a study's report (tables and figures)")
+    rep.add_argument("--study", default=None, help="study name (default: the only one)")
+    rep.add_argument("--out", default=None, help="output folder (default report/STUDY)")
+    rep.add_argument(
+        "--resolve",
+        type=int,
+        default=3,
+        help="re-solve the best N weight vectors from fixed starts (default 3, 0: none)",
+    )
+    _storage_options(rep, heartbeat=False)
+    rep.set_defaults(run=_run_report)
+
+    dash = commands.add_parser("dashboard", help="serve optuna-dashboard on a storage")
+    dash.add_argument("--host", default="127.0.0.1", help="address (default 127.0.0.1)")
+    dash.add_argument("--port", type=int, default=8080, help="port (default 8080)")
+    dash.add_argument("--artifacts", default=None, help="artifact folder (default: the study's)")
+    _storage_options(dash, heartbeat=False)
+    dash.set_defaults(run=_run_dashboard)
     return parser
 
 
@@ -131,6 +212,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         handler.setFormatter(logging.Formatter("gaittune: %(message)s"))
         log.addHandler(handler)
         log.setLevel(logging.INFO)
+    if args.command in ("tune", "worker", "report", "dashboard"):
+        import optuna
+
+        # Our progress lines say what Optuna's INFO lines would.
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
     run: Callable[[argparse.Namespace], int] = args.run
     try:
         return run(args)

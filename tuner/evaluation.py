@@ -183,6 +183,12 @@ def rmse_in_sd(predicted: npt.ArrayLike, reference: npt.ArrayLike, sd: npt.Array
 # ---------------------------------------------------------------------------------------
 
 
+class NotAWalkError(Exception):
+    """A gait cycle that cannot be scored as walking (a foot that never lands or never
+    swings). Not a ``ValueError``: the input is well formed, the gait is not a walk — a
+    result of the inner problem, which the tuner classifies and penalises."""
+
+
 def _periodic_samples(time: FloatArray) -> tuple[FloatArray, float]:
     """Samples 0…N−2 and the period: the last sample of a cycle repeats the first."""
     return time[:-1], float(time[-1] - time[0])
@@ -216,11 +222,11 @@ def heel_strike_time(
     fs = f[:-1]
     above = fs >= threshold_bw
     if above.all():
-        raise ValueError(
+        raise NotAWalkError(
             f"the right vertical GRF never falls below {threshold_bw:g} BW: no swing phase"
         )
     if not above.any():
-        raise ValueError(
+        raise NotAWalkError(
             f"the right vertical GRF never reaches {threshold_bw:g} BW: the foot never lands"
         )
     n = fs.size
@@ -792,7 +798,10 @@ def cli_evaluate(args: argparse.Namespace) -> int:
     normative = load_normative(args.normative)
     if args.plot is not None and Path(args.plot).suffix.lower() not in PLOT_SUFFIXES:
         raise ValueError(f"--plot must end in {' or '.join(PLOT_SUFFIXES)}: {args.plot}")
-    metrics = evaluate(cycle, normative)
+    try:
+        metrics = evaluate(cycle, normative)
+    except NotAWalkError as exc:
+        raise ValueError(f"{args.solution}: not a walk: {exc}") from None
     if args.json:
         flat: Mapping[str, float] = metrics.as_flat_dict()
         print(json.dumps(flat, indent=2))

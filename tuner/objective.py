@@ -1,0 +1,369 @@
+"""One trial of a study, as a contract: weights in, a classified :class:`TrialOutcome` out.
+
+:func:`run_trial` solves the inner problem for one set of normalised weights (warm from a
+solved gait when one is given, with an iteration budget, else or then cold from the
+reference walk), scores the gait against the study's normative set and classifies the
+result into one :class:`FailureClass`. A failed solve, or a gait that is not a walk, is a
+result: the tuner completes the trial with a penalty value and a violated constraint,
+because samplers learn nothing from FAIL trials (Optuna's documented practice). Only
+the closed set of outcomes below is caught; any other exception is a bug and propagates.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import hashlib
+import json
+import logging
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from solver import guess as guesses
+from solver.model import model_content_hash
+from solver.problem import (
+    DEFAULT_SPEED_M_S,
+    NLP_FIELDS,
+    SPEED_BOUNDS_M_S,
+    BuiltProblem,
+    Guess,
+    NonFiniteSolutionError,
+    ProblemConfig,
+    config_dict,
+    get_problem,
+    solve,
+)
+from solver.solution import STANDARD_GRAVITY, GaitSolution
+from tuner.definition import StudyDefinition
+from tuner.evaluation import Metrics, NotAWalkError, evaluate
+from tuner.inner import initial_guess, targets
+from tuner.normative import NormativeSet, load_normative
+from tuner.space import solver_weights
+
+log = logging.getLogger("gaittune.tuner")
+
+#: The value of a trial that is not a scored walk, per objective: no walk scores below
+#: it (R² of squared correlations is ≥ 0; single criteria of Veerkamp et al. 2021 reach
+#: 3.5–4.6 SD of RMSE, a walk far from normal a few SD more). The violated constraint
+#: already ranks such trials below every feasible one for constraint-aware samplers.
+PENALTY = {"r2": 0.0, "rmse": 10.0}
+#: IPOPT statuses of a run stopped by the trial's own budget.
+BUDGET_STATUSES = (
+    "Maximum_Iterations_Exceeded",
+    "Maximum_WallTime_Exceeded",
+    "Maximum_CpuTime_Exceeded",
+)
+#: Walk checks: a foot's stance fraction, a flight phase's vertical force, the body
+#: weight carried on average, the imposed speed's relative error.
+STANCE_RANGE = (0.3, 0.9)
+FLIGHT_BW = 0.05
+SUPPORT_TOLERANCE = 0.03
+SPEED_TOLERANCE = 0.01
+
+
+class FailureClass(enum.Enum):
+    """The closed set of trial outcomes; the value is the number stored on the trial."""
+
+    WALKS = 0
+    NOT_A_WALK = 1
+    SOLVER_FAILED = 2
+    OVER_BUDGET = 3
+    NON_FINITE = 4
+
+    @property
+    def description(self) -> str:
+        return {
+            "WALKS": "converged and walks",
+            "NOT_A_WALK": "converged but not a walk",
+            "SOLVER_FAILED": "IPOPT failed after its retry",
+            "OVER_BUDGET": "stopped by the trial's budget",
+            "NON_FINITE": "non-finite solution or metrics",
+        }[self.name]
+
+
+@dataclass(frozen=True)
+class WarmStart:
+    """A solved gait to start from and where it came from (a trial's number, or
+    ``None`` for one of the study's reference solves)."""
+
+    solution: GaitSolution
+    source_trial: int | None
+
+
+@dataclass(frozen=True)
+class TrialOutcome:
+    """What one trial produced.
+
+    Attributes
+    ----------
+    weights : normalised weights w̃ by criterion (what the user reads).
+    solver_weights : the NLP's weights w = w̃ / J_ref.
+    solution : the final solve's solution (``None`` when it was not finite).
+    metrics : agreement with the normative set (``None`` unless the gait walks).
+    failure : the outcome's class.
+    reasons : why it is not a scored walk, in words (empty when it walks).
+    values : the objective values (the penalty when it does not walk).
+    iterations, wall_time_s : IPOPT iterations and seconds of every solve of the trial.
+    warm_source : the warm start's source trial (``None``: none, or a reference solve).
+    warm_attempted : whether the trial started warm.
+    warm_used : whether the kept solution is the warm solve's (else the cold one's).
+    status : IPOPT's status of the kept solve.
+    """
+
+    weights: dict[str, float]
+    solver_weights: dict[str, float]
+    solution: GaitSolution | None
+    metrics: Metrics | None
+    failure: FailureClass
+    reasons: tuple[str, ...]
+    values: tuple[float, ...]
+    iterations: int
+    wall_time_s: float
+    warm_source: int | None
+    warm_attempted: bool
+    warm_used: bool
+    status: str
+
+
+def objective_names(objective: str) -> tuple[str, ...]:
+    """The Optuna objectives of a study, in order (named in the dashboard)."""
+    return {
+        "r2": ("overall R²",),
+        "rmse": ("overall RMSE [SD]",),
+        "both": ("overall R²", "overall RMSE [SD]"),
+    }[objective]
+
+
+def directions(objective: str) -> list[str]:
+    """Optuna's direction names of the objectives."""
+    return {"r2": ["MAXIMIZE"], "rmse": ["MINIMIZE"], "both": ["MAXIMIZE", "MINIMIZE"]}[objective]
+
+
+def objective_values(objective: str, metrics: Metrics | None) -> tuple[float, ...]:
+    """The trial's values: overall R² and/or RMSE, or the penalty when ``metrics`` is None."""
+    if metrics is None:
+        return tuple(PENALTY[k] for k in (("r2", "rmse") if objective == "both" else (objective,)))
+    by_key = {"r2": metrics.r2_overall, "rmse": metrics.rmse_sd_overall}
+    return tuple(by_key[k] for k in (("r2", "rmse") if objective == "both" else (objective,)))
+
+
+def nlp_key(config: ProblemConfig) -> str:
+    """Identity of the NLP (mesh, scheme, speed mode, metabolic model, the model file's
+    *content*): a solution warm-starts exactly the problems of its key."""
+    fields = {k: v for k, v in config_dict(config).items() if k in NLP_FIELDS and k != "model_path"}
+    fields["model"] = model_content_hash(config.model_path)
+    return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class StudyContext:
+    """Everything a worker needs to run the trials of one study (built once per worker).
+
+    ``scales`` are the criteria's normalising values J_ref (see :mod:`tuner.space`).
+    """
+
+    definition: StudyDefinition
+    normative: NormativeSet
+    tracking: NormativeSet | None
+    speed_m_s: float
+    config: ProblemConfig
+    scales: Mapping[str, float]
+
+    @cached_property
+    def problem(self) -> BuiltProblem:
+        return get_problem(self.config)
+
+    @cached_property
+    def tracking_targets(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        if self.tracking is None:
+            return None, None
+        return targets(self.problem, self.tracking)
+
+    @cached_property
+    def cold_guess(self) -> Guess:
+        """The reference walk at the study's speed: every cold solve starts there."""
+        return initial_guess(self.problem, self.normative, "reference", self.speed_m_s)
+
+    @property
+    def nlp(self) -> str:
+        return nlp_key(self.config)
+
+
+def study_speed(definition: StudyDefinition, normative: NormativeSet) -> tuple[str, float]:
+    """(speed mode, speed [m/s]): imposed at the definition's speed, else at the
+    normative set's (clipped to the solver's bounds), or free from the set's speed."""
+    lo, hi = SPEED_BOUNDS_M_S
+    default = normative.speed_m_s if normative.speed_m_s is not None else DEFAULT_SPEED_M_S
+    default = min(max(default, lo), hi)
+    if definition.speed == "free":
+        return "free", default
+    if definition.speed is None:
+        return "imposed", default
+    return "imposed", float(definition.speed)
+
+
+def build_context(definition: StudyDefinition, scales: Mapping[str, float]) -> StudyContext:
+    """The study's context: normative sets, speed and the NLP's configuration."""
+    normative = load_normative(definition.normative)
+    mode, speed = study_speed(definition, normative)
+    tracking = (
+        load_normative(definition.tracking_normative)
+        if "tracking" in definition.criteria and definition.tracking_normative is not None
+        else None
+    )
+    config = ProblemConfig(intervals=definition.mesh, scheme=definition.scheme, speed_mode=mode)
+    return StudyContext(definition, normative, tracking, speed, config, dict(scales))
+
+
+def _budget_config(context: StudyContext, *, warm: bool) -> ProblemConfig:
+    """IPOPT settings of a warm (capped, not retried) or cold (retried) solve; the same
+    NLP, so no rebuild."""
+    budget = context.definition.budget
+    return dataclasses.replace(
+        context.config,
+        max_iterations=budget.warm_iterations if warm else budget.iterations,
+        retry=not warm,
+        max_wall_time_s=budget.wall_time_s,
+    )
+
+
+def _solve(
+    context: StudyContext, weights: dict[str, float], guess: Guess, *, warm: bool
+) -> GaitSolution:
+    problem = get_problem(_budget_config(context, warm=warm))
+    mean, weight = context.tracking_targets
+    return solve(problem, weights, guess, context.speed_m_s, mean, weight)
+
+
+def walk_problems(solution: GaitSolution, target_speed_m_s: float | None) -> tuple[str, ...]:
+    """Why a converged solution is not a walk (empty when it is one): a foot without
+    both stance and swing, a flight phase, body weight not carried, speed off target."""
+    problems = []
+    w = solution.walk()
+    lo, hi = STANCE_RANGE
+    for side in ("right", "left"):
+        share = w[f"stance_{side}"]
+        if not lo < share < hi:
+            problems.append(
+                f"no alternating stance: {side} foot in stance {100 * share:.0f} % of the cycle "
+                f"(a walk: {100 * lo:.0f}–{100 * hi:.0f} %)"
+            )
+    cycle = solution.cycle
+    weight = cycle.body_mass_kg * STANDARD_GRAVITY
+    total = (cycle.grf_right[:, 1] + cycle.grf_left[:, 1]) / weight
+    if total.min() < FLIGHT_BW:
+        k = int(np.argmin(total))
+        pct = 100 * (cycle.time[k] - cycle.time[0]) / cycle.duration_s
+        problems.append(f"a flight phase: {total.min():.2f} BW on the ground at {pct:.0f} %")
+    if abs(w["support"] - 1.0) > SUPPORT_TOLERANCE:
+        problems.append(f"the feet carry {w['support']:.2f} body weights on average")
+    if target_speed_m_s is not None:
+        error = abs(solution.speed_m_s - target_speed_m_s) / target_speed_m_s
+        if error > SPEED_TOLERANCE:
+            problems.append(
+                f"speed {solution.speed_m_s:.3f} m/s off its target {target_speed_m_s:.3f} m/s"
+            )
+    return tuple(problems)
+
+
+def classify(
+    solution: GaitSolution, context: StudyContext
+) -> tuple[FailureClass, tuple[str, ...], Metrics | None]:
+    """The class of a finished solve, why, and its metrics when it is a scored walk."""
+    if not solution.success:
+        failure = (
+            FailureClass.OVER_BUDGET
+            if solution.status in BUDGET_STATUSES
+            else FailureClass.SOLVER_FAILED
+        )
+        return failure, (f"IPOPT: {solution.status} after {solution.iterations} iterations",), None
+    target = context.speed_m_s if context.config.speed_mode == "imposed" else None
+    problems = walk_problems(solution, target)
+    if problems:
+        return FailureClass.NOT_A_WALK, problems, None
+    try:
+        metrics = evaluate(solution.cycle, context.normative)
+    except NotAWalkError as exc:
+        return FailureClass.NOT_A_WALK, (str(exc),), None
+    values = objective_values("both", metrics)
+    if not all(math.isfinite(v) for v in values):
+        return FailureClass.NON_FINITE, ("the overall R² or RMSE is not finite",), None
+    return FailureClass.WALKS, (), metrics
+
+
+def run_trial(
+    context: StudyContext, normalised: Mapping[str, float], start: WarmStart | None = None
+) -> TrialOutcome:
+    """Solve and score one set of normalised weights (the trial contract).
+
+    A warm start (with its IPOPT multipliers when it solved the same NLP) gets
+    ``budget.warm_iterations``; when it does not converge, the trial solves again cold
+    from the reference walk with ``budget.iterations`` and a retry. The outcome keeps the
+    kept solve's solution, and the iterations and seconds of all of them.
+
+    Raises
+    ------
+    ValueError
+        Bad weights (unknown criteria, no normalising value) — bad input, not a result.
+    """
+    weights = solver_weights(normalised, context.scales)
+    t0 = time.perf_counter()
+    iterations = 0
+    solution: GaitSolution | None = None
+    warm_used = False
+    try:
+        if start is not None:
+            guess = guesses.from_solution(context.problem, start.solution)
+            solution = _solve(context, weights, guess, warm=True)
+            iterations += solution.iterations
+            warm_used = solution.success
+            if not solution.success:
+                log.info(
+                    "warm start from %s ended with %s after %d iterations; solving cold",
+                    "a reference solve"
+                    if start.source_trial is None
+                    else f"trial {start.source_trial}",
+                    solution.status,
+                    solution.iterations,
+                )
+        if not warm_used:
+            solution = _solve(context, weights, context.cold_guess, warm=False)
+            iterations += solution.iterations
+    except NonFiniteSolutionError as exc:
+        return TrialOutcome(
+            weights=dict(normalised),
+            solver_weights=weights,
+            solution=None,
+            metrics=None,
+            failure=FailureClass.NON_FINITE,
+            reasons=(str(exc),),
+            values=objective_values(context.definition.objective, None),
+            iterations=iterations + exc.iterations,
+            wall_time_s=time.perf_counter() - t0,
+            warm_source=start.source_trial if start is not None else None,
+            warm_attempted=start is not None,
+            warm_used=False,
+            status=exc.status,
+        )
+    assert solution is not None
+    failure, reasons, metrics = classify(solution, context)
+    return TrialOutcome(
+        weights=dict(normalised),
+        solver_weights=weights,
+        solution=solution,
+        metrics=metrics,
+        failure=failure,
+        reasons=reasons,
+        values=objective_values(context.definition.objective, metrics),
+        iterations=iterations,
+        wall_time_s=time.perf_counter() - t0,
+        warm_source=start.source_trial if start is not None else None,
+        warm_attempted=start is not None,
+        warm_used=warm_used,
+        status=solution.status,
+    )

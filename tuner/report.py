@@ -1,0 +1,231 @@
+"""What a study found, as files, and the dashboard on the same storage.
+
+``gaittune report`` writes: ``summary.json`` (the definition, trials by class, the best
+weights, the normalising values), ``best_metrics.csv`` / ``.md`` (the best gait's
+agreement per variable, category and overall), ``best_gait.png`` (the best gait over the
+normative mean ± SD), ``history.png`` (the optimisation history, or the Pareto front of
+a two-objective study), ``importances.json`` / ``.png`` (Optuna's parameter importances),
+``resolve.csv`` (the best weight vectors solved again from fixed starts) and
+``trials.csv`` (every trial). Everything is drawn from the storage and its artifacts;
+only the re-solves solve.
+
+A trial's value depends on where its solve started, not only on its weights (two local
+optima of one weight vector can score overall R² 0.68 and 0.65). ``resolve.csv`` shows
+that spread: each of the best few weight vectors solved cold from the reference walk and
+warm from the study's best solution, so that a user knows what "these weights" give.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import optuna
+from optuna.trial import FrozenTrial, TrialState
+
+from tuner import storage
+from tuner.evaluation import format_report, plot_evaluation
+from tuner.objective import FailureClass, StudyContext, WarmStart, build_context, run_trial
+
+RESOLVE_STARTS = ("cold", "warm from the best")
+
+
+def load_study(url: str, name: str | None) -> optuna.Study:
+    """The study ``name`` of a storage (the only one when ``name`` is None)."""
+    return storage.load_named_study(storage.open_storage(url), url, name)
+
+
+def walks(study: optuna.Study) -> list[FrozenTrial]:
+    """Completed trials that are scored walks."""
+    return [
+        t
+        for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+        if t.user_attrs.get("failure_class") == FailureClass.WALKS.value
+    ]
+
+
+def ranked(study: optuna.Study) -> list[FrozenTrial]:
+    """Scored walks, best first (by the first objective)."""
+    maximise = study.directions[0] == optuna.study.StudyDirection.MAXIMIZE
+    return sorted(walks(study), key=lambda t: float(t.values[0]), reverse=maximise)
+
+
+def weights_of(trial: FrozenTrial) -> dict[str, float]:
+    return storage._prefixed(trial.user_attrs, "weight/")
+
+
+def _context(study: optuna.Study) -> StudyContext:
+    definition = storage.stored_definition(study)
+    scales = study.user_attrs.get(storage.SCALES_ATTR)
+    if scales is None:
+        raise ValueError(
+            f"study {study.study_name!r} has no normalising values yet (no worker ran)"
+        )
+    return build_context(definition, {k: float(v) for k, v in scales.items()})
+
+
+def resolve_rows(study: optuna.Study, context: StudyContext, n: int) -> list[dict[str, Any]]:
+    """The best ``n`` weight vectors solved cold and warm from the best trial's gait."""
+    best = ranked(study)
+    if not best or n <= 0:
+        return []
+    artifact = storage.artifact_id(best[0].system_attrs, storage.SOLUTION_FILE)
+    start = WarmStart(storage.fetch_solution(study, artifact), best[0].number) if artifact else None
+    rows = []
+    for t in best[:n]:
+        for label in RESOLVE_STARTS:
+            outcome = run_trial(context, weights_of(t), start if label != "cold" else None)
+            m = outcome.metrics
+            rows.append(
+                {
+                    "trial": t.number,
+                    "start": label,
+                    "stored_value": float(t.values[0]),
+                    "class": outcome.failure.name,
+                    "r2_overall": m.r2_overall if m else math.nan,
+                    "rmse_sd_overall": m.rmse_sd_overall if m else math.nan,
+                    "iterations": outcome.iterations,
+                    **{f"weight/{k}": w for k, w in outcome.weights.items()},
+                }
+            )
+    return rows
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> Path:
+    keys: list[str] = []
+    for row in rows:
+        keys += [k for k in row if k not in keys]
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def _figure_of(plot: Any, path: Path) -> Path:
+    """Save the figure of an Optuna matplotlib plot's axes."""
+    axes = plot.flat[0] if hasattr(plot, "flat") else plot
+    fig = axes.get_figure()
+    fig.set_size_inches(8, 5)
+    fig.savefig(path, bbox_inches="tight")
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path
+
+
+def write_report(study: optuna.Study, out: Path, resolve: int = 3) -> list[Path]:
+    """Write the report's files into ``out``; returns them."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import optuna.visualization.matplotlib as ovm
+
+    out.mkdir(parents=True, exist_ok=True)
+    context = _context(study)
+    definition = context.definition
+    written: list[Path] = []
+    best = ranked(study)
+    complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    by_class = {f.name: 0 for f in FailureClass}
+    for t in complete:
+        by_class[FailureClass(int(t.user_attrs.get("failure_class", 0))).name] += 1
+    front = study.best_trials if len(study.directions) > 1 and best else best[:1]
+    summary = {
+        "study": study.study_name,
+        "definition": definition.model_dump(mode="json"),
+        "trials_complete": len(complete),
+        "trials_by_class": by_class,
+        "normalisation": context.scales,
+        "normalisation_caveats": study.user_attrs.get("gaittune:normalisation_caveats", []),
+        "best": [
+            {
+                "trial": t.number,
+                "values": list(t.values),
+                "weights": weights_of(t),
+                "r2_overall": t.user_attrs.get("r2/overall"),
+                "rmse_sd_overall": t.user_attrs.get("rmse_sd/overall"),
+            }
+            for t in front
+        ],
+    }
+    path = out / "summary.json"
+    path.write_text(json.dumps(summary, indent=1, allow_nan=False))
+    written.append(path)
+    written.append(_write_csv(out / "trials.csv", study.trials_dataframe().to_dict("records")))
+    if best:
+        artifact = storage.artifact_id(best[0].system_attrs, storage.SOLUTION_FILE)
+        if artifact is not None:
+            from tuner.evaluation import evaluate
+
+            solution = storage.fetch_solution(study, artifact)
+            metrics = evaluate(solution.cycle, context.normative)
+            table = metrics.table()
+            written.append(out / "best_metrics.csv")
+            table.to_csv(written[-1], index=False)
+            written.append(out / "best_metrics.md")
+            written[-1].write_text(
+                f"# Best trial {best[0].number}\n\n```\n{format_report(metrics)}\n```\n"
+            )
+            written.append(
+                plot_evaluation(solution.cycle, context.normative, metrics, out / "best_gait.png")
+            )
+        plot = (
+            ovm.plot_pareto_front(study, target_names=list(study.metric_names or []))
+            if len(study.directions) > 1
+            else ovm.plot_optimization_history(study)
+        )
+        written.append(_figure_of(plot, out / "history.png"))
+        if len(best) >= 2:
+            importances = optuna.importance.get_param_importances(study)
+            path = out / "importances.json"
+            path.write_text(json.dumps(importances, indent=1))
+            written.append(path)
+            if len(study.directions) == 1:
+                written.append(
+                    _figure_of(ovm.plot_param_importances(study), out / "importances.png")
+                )
+    rows = resolve_rows(study, dataclasses.replace(context), resolve)
+    if rows:
+        written.append(_write_csv(out / "resolve.csv", rows))
+    return written
+
+
+def cli_report(args: Any) -> int:
+    """``gaittune report --storage URL --study NAME [--out DIR] [--resolve N]``."""
+    study = load_study(args.storage, args.study)
+    out = Path(args.out) if args.out else Path("report") / study.study_name
+    for path in write_report(study, out, args.resolve):
+        print(f"wrote {path}")
+    return 0
+
+
+def cli_dashboard(args: Any) -> int:
+    """``gaittune dashboard --storage URL``: optuna-dashboard with the studies' artifacts."""
+    from optuna.artifacts import FileSystemArtifactStore
+    from optuna_dashboard import run_server
+
+    backend = storage.open_storage(args.storage)
+    folder = args.artifacts
+    if folder is None:
+        folders = {
+            str(s.user_attrs.get(storage.ARTIFACTS_ATTR))
+            for s in optuna.get_all_study_summaries(backend)
+            if s.user_attrs.get(storage.ARTIFACTS_ATTR)
+        }
+        if len(folders) > 1:
+            raise ValueError(
+                f"the studies keep artifacts in {len(folders)} folders; pick one with --artifacts"
+            )
+        folder = folders.pop() if folders else str(storage.default_artifact_dir(args.storage))
+    print(
+        f"optuna-dashboard on http://{args.host}:{args.port}/ (artifacts in {folder})", flush=True
+    )
+    run_server(
+        backend, host=args.host, port=args.port, artifact_store=FileSystemArtifactStore(folder)
+    )
+    return 0

@@ -1,0 +1,337 @@
+"""Where studies live: Optuna storage, the artifact store, and what a study keeps.
+
+- ``sqlite:///FILE.db`` (the embedded default): one file; several local worker processes
+  share it (a long busy timeout instead of failing on the file's lock).
+- ``postgresql://…``: many workers on many machines — Optuna's documented pattern of
+  workers sharing one RDB; no scheduler or queue of our own.
+- a file path without ``://`` (``runs/study.log``): Optuna's journal file, for several
+  processes on one machine. It has no heartbeat: a killed worker's trial is not retried.
+
+On RDB storages workers beat a heartbeat; a trial whose worker died (SIGKILL, a lost
+machine) goes stale after the grace period, is failed by the next worker that starts a
+trial, and is retried with the same parameters (``RetryHeartbeatStaleTrialCallback``).
+
+Solutions and figures are Optuna artifacts in a file-system store whose folder is part
+of the study (user attribute :data:`ARTIFACTS_ATTR`, default beside the SQLite file):
+any trial can be plotted or warm-started from later, by any worker that sees the folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tempfile
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import optuna
+from optuna.artifacts import FileSystemArtifactStore, download_artifact, upload_artifact
+from optuna.artifacts._upload import ARTIFACTS_ATTR_PREFIX
+from optuna.storages import BaseStorage, RDBStorage, RetryHeartbeatStaleTrialCallback
+from optuna.storages.journal import JournalFileBackend, JournalStorage
+from optuna.trial import TrialState
+
+from solver.guess import objective_under
+from solver.solution import GaitSolution, load_solution
+from tuner.definition import CRITERIA, DefinitionError, StudyDefinition, parse_definition
+
+DEFAULT_STORAGE = "sqlite:///gaittune.db"
+#: Seconds between heartbeats and before a silent trial is stale (Optuna's defaults
+#: are 60 and 120; a solve never blocks the heartbeat thread, so shorter is safe).
+HEARTBEAT_INTERVAL_S = 10
+GRACE_PERIOD_S = 60
+#: SQLite: how long a process waits for another's write lock [s].
+SQLITE_BUSY_TIMEOUT_S = 300
+MAX_RETRIES = 3
+
+DEFINITION_ATTR = "definition"
+ARTIFACTS_ATTR = "gaittune:artifacts"
+REFERENCES_ATTR = "gaittune:references"
+SCALES_ATTR = "gaittune:scales"
+NLP_ATTR = "gaittune:nlp"
+#: A trial's artifacts, uploaded in this order so that the dashboard shows the figure
+#: first and compares trials by it.
+FIGURE_FILE = "gait.png"
+SOLUTION_FILE = "solution.npz"
+
+
+def is_journal(url: str) -> bool:
+    return "://" not in url
+
+
+def open_storage(
+    url: str,
+    *,
+    heartbeat_interval_s: int = HEARTBEAT_INTERVAL_S,
+    grace_period_s: int = GRACE_PERIOD_S,
+) -> BaseStorage:
+    """The Optuna storage of ``url`` (see the module docstring).
+
+    Raises
+    ------
+    ValueError
+        A URL Optuna cannot open (unknown scheme, unreachable server), named.
+    """
+    if is_journal(url):
+        path = Path(url)
+        if path.is_dir():
+            raise ValueError(f"--storage {url}: a folder, not a journal file")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return JournalStorage(JournalFileBackend(str(path)))
+    engine: dict[str, Any] = {}
+    # Heartbeats and their retry callback are marked experimental; they are what this
+    # module relies on, by design.
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    if url.startswith("sqlite:"):
+        engine["connect_args"] = {"timeout": SQLITE_BUSY_TIMEOUT_S}
+        file = url.removeprefix("sqlite:///")
+        if file and file != url and not file.startswith(":memory:"):
+            Path(file).parent.mkdir(parents=True, exist_ok=True)
+    else:
+        engine["pool_pre_ping"] = True
+    try:
+        return RDBStorage(
+            url,
+            engine_kwargs=engine,
+            heartbeat_interval=heartbeat_interval_s,
+            grace_period=grace_period_s,
+            heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRIES),
+        )
+    except (ImportError, ValueError) as exc:
+        raise ValueError(f"--storage {url}: Optuna cannot open it ({exc})") from None
+    except Exception as exc:
+        # SQLAlchemy's connection errors carry the server's own reason.
+        if type(exc).__module__.startswith("sqlalchemy"):
+            raise ValueError(
+                f"--storage {url}: cannot connect ({exc.__class__.__name__}: "
+                f"{str(exc).splitlines()[0]})"
+            ) from None
+        raise
+
+
+def load_named_study(backend: BaseStorage, url: str, name: str | None) -> optuna.Study:
+    """The study ``name`` of a storage, or its only study when ``name`` is None.
+
+    Raises
+    ------
+    ValueError
+        No such study, or several and none named.
+    """
+    names = [s.study_name for s in optuna.get_all_study_summaries(backend)]
+    listed = ", ".join(names) or "none"
+    if name is None:
+        if len(names) != 1:
+            raise ValueError(f"--study: {url} holds {len(names)} studies ({listed}); name one")
+        name = names[0]
+    if name not in names:
+        raise ValueError(f"--study {name!r}: no such study in {url} (studies: {listed})")
+    return optuna.load_study(study_name=name, storage=backend)
+
+
+def default_artifact_dir(url: str) -> Path:
+    """Beside the storage file (``study.db`` → ``study-artifacts/``), else in the current
+    folder (a server storage: give a folder every worker sees)."""
+    if is_journal(url):
+        path = Path(url)
+    elif url.startswith("sqlite:///") and ":memory:" not in url:
+        path = Path(url.removeprefix("sqlite:///"))
+    else:
+        return Path("gaittune-artifacts").resolve()
+    return path.with_name(path.stem + "-artifacts").resolve()
+
+
+def stored_definition(study: optuna.Study) -> StudyDefinition:
+    """The definition stored on ``study``."""
+    data = study.user_attrs.get(DEFINITION_ATTR)
+    if data is None:
+        raise ValueError(f"study {study.study_name!r} was not created by gaittune (no definition)")
+    return parse_definition(data, f"study {study.study_name!r}")
+
+
+def artifact_store(study: optuna.Study) -> FileSystemArtifactStore:
+    """The study's artifact store (its folder is created if missing)."""
+    folder = Path(str(study.user_attrs[ARTIFACTS_ATTR]))
+    folder.mkdir(parents=True, exist_ok=True)
+    return FileSystemArtifactStore(folder)
+
+
+def _differences(a: StudyDefinition, b: StudyDefinition) -> list[str]:
+    da, db = a.model_dump(mode="json"), b.model_dump(mode="json")
+    return sorted(k for k in da if k != "trials" and da[k] != db[k])
+
+
+def study_note(definition: StudyDefinition) -> str:
+    """The dashboard note: the definition and how to read the trials."""
+    from tuner.objective import FailureClass
+
+    classes = ", ".join(f"{c.value} {c.description}" for c in FailureClass)
+    return "\n".join(
+        [
+            f"# gaittune study `{definition.name}`",
+            "",
+            "Normalised weights w̃ (parameters and `weight/<criterion>`) multiply each "
+            f"criterion's value divided by its normalising value ({definition.normalisation}).",
+            f"`failure_class`: {classes}. A trial that is not a scored walk has the "
+            "penalty value and a violated constraint.",
+            "",
+            "```json",
+            json.dumps(definition.model_dump(mode="json"), indent=1, sort_keys=True),
+            "```",
+        ]
+    )
+
+
+def create_or_resume(
+    storage: BaseStorage,
+    definition: StudyDefinition,
+    artifact_dir: Path,
+) -> optuna.Study:
+    """Create the study of ``definition``, or load it when it exists with the same
+    definition (its trial budget may change).
+
+    Raises
+    ------
+    DefinitionError
+        The study exists with another definition (the differing fields are named).
+    """
+    from tuner.objective import directions, objective_names
+
+    try:
+        study = optuna.load_study(study_name=definition.name, storage=storage)
+    except KeyError:
+        study = None
+    if study is not None:
+        old = stored_definition(study)
+        differ = _differences(old, definition)
+        if differ:
+            raise DefinitionError(
+                f"study {definition.name!r} exists with another definition "
+                f"({', '.join(differ)} differ); give the study another name"
+            )
+        if old.trials != definition.trials:
+            study.set_user_attr(DEFINITION_ATTR, definition.model_dump(mode="json"))
+        return study
+    study = optuna.create_study(
+        study_name=definition.name,
+        storage=storage,
+        directions=[optuna.study.StudyDirection[d] for d in directions(definition.objective)],
+        load_if_exists=True,
+    )
+    study.set_user_attr(DEFINITION_ATTR, definition.model_dump(mode="json"))
+    study.set_user_attr(ARTIFACTS_ATTR, str(artifact_dir.resolve()))
+    study.set_metric_names(list(objective_names(definition.objective)))
+    import optuna_dashboard
+
+    optuna_dashboard.save_note(study, study_note(definition))
+    from tuner.space import params_from_weights
+
+    for point in definition.enqueue:
+        study.enqueue_trial(params_from_weights(definition, point), skip_if_exists=True)
+    return study
+
+
+# --- what a trial keeps ---------------------------------------------------------------
+
+
+def set_trial_system_attr(trial: optuna.Trial, key: str, value: Any) -> None:
+    """A trial's text attribute (class, status, NLP key): kept out of the user attributes,
+    which stay numeric so that the dashboard sorts their columns (Optuna 5 has no public
+    setter for a trial's system attributes)."""
+    trial.storage.set_trial_system_attr(trial._trial_id, key, value)
+
+
+def finite_attrs(values: Mapping[str, float]) -> dict[str, float]:
+    """The finite numbers of ``values`` (user attributes are JSON: no NaN)."""
+    return {k: float(v) for k, v in values.items() if math.isfinite(float(v))}
+
+
+def upload(study: optuna.Study, target: optuna.Trial | optuna.Study, path: Path) -> str:
+    """Upload ``path`` as an artifact of ``target`` (a trial or the study); its file name
+    is how it is found again (:func:`artifact_id`)."""
+    return upload_artifact(
+        artifact_store=artifact_store(study), file_path=str(path), study_or_trial=target
+    )
+
+
+def artifact_id(system_attrs: Mapping[str, Any], filename: str) -> str | None:
+    """The id of the artifact named ``filename`` among a trial's or study's system
+    attributes (Optuna keeps each artifact's metadata there as JSON), the newest if
+    several."""
+    found = None
+    for key, value in system_attrs.items():
+        if key.startswith(ARTIFACTS_ATTR_PREFIX) and json.loads(value)["filename"] == filename:
+            found = key.removeprefix(ARTIFACTS_ATTR_PREFIX)
+    return found
+
+
+def fetch_solution(study: optuna.Study, artifact_id: str) -> GaitSolution:
+    """A stored solution, read back from the artifact store."""
+    with tempfile.TemporaryDirectory(prefix="gaittune-") as tmp:
+        path = Path(tmp) / "solution.npz"
+        download_artifact(
+            artifact_store=artifact_store(study), file_path=str(path), artifact_id=artifact_id
+        )
+        return load_solution(path)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A solved gait of the study that a new trial may warm-start from.
+
+    ``source_trial`` is its trial number (``None`` for a reference solve); ``weights``
+    the solver weights it was solved with; ``criteria`` its unweighted values.
+    """
+
+    source_trial: int | None
+    criteria: dict[str, float]
+    weights: dict[str, float]
+    regularisation: float
+    artifact_id: str
+
+
+def _prefixed(attrs: Mapping[str, Any], prefix: str) -> dict[str, float]:
+    return {k.removeprefix(prefix): float(v) for k, v in attrs.items() if k.startswith(prefix)}
+
+
+def candidates(study: optuna.Study, nlp: str) -> list[Candidate]:
+    """Converged solves of the study's NLP: its completed trials and reference solves."""
+    out = [
+        Candidate(
+            None,
+            dict(r["criteria"]),
+            dict(r["weights"]),
+            float(r["regularisation"]),
+            str(r["artifact_id"]),
+        )
+        for r in study.user_attrs.get(REFERENCES_ATTR, [])
+        if r["nlp"] == nlp and r["success"]
+    ]
+    for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
+        if t.system_attrs.get(NLP_ATTR) != nlp or t.user_attrs.get("solver/success") != 1:
+            continue
+        artifact = artifact_id(t.system_attrs, SOLUTION_FILE)
+        if artifact is None:
+            continue
+        criteria = _prefixed(t.user_attrs, "criterion/")
+        weights = _prefixed(t.user_attrs, "solver_weight/")
+        if set(criteria) != set(CRITERIA):
+            continue
+        out.append(
+            Candidate(
+                t.number, criteria, weights, float(t.user_attrs["regularisation"]), str(artifact)
+            )
+        )
+    return out
+
+
+def best_candidate(pool: list[Candidate], weights: Mapping[str, float]) -> Candidate | None:
+    """The candidate whose solution scores lowest under ``weights`` (solver weights): the
+    nearest to the new optimum in the measure IPOPT descends."""
+    if not pool:
+        return None
+    return min(
+        pool, key=lambda c: objective_under(c.criteria, c.regularisation, c.weights, weights)
+    )

@@ -1,0 +1,564 @@
+"""Workers: processes that take a study's trials from the shared storage until its
+budget is met.
+
+``gaittune tune STUDY.yaml --workers K`` creates (or resumes) the study and runs K
+``gaittune worker`` processes; more can join from other terminals or machines. Each
+worker loops: when the study has its budget of completed trials it stops; when the
+trials that are running or waiting could meet it, it waits (and fails stale trials,
+which their retry puts back in the queue); else it runs one trial. Creating a trial and
+counting are not one transaction, so two workers can both start the budget's last trial:
+the one of the higher number sees that and ends its trial at once as FAIL (never solved,
+attribute ``gaittune:surplus``), so the study completes exactly its budget.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import optuna
+from optuna.storages import fail_stale_trials
+from optuna.trial import TrialState
+
+from solver.criteria import CRITERIA, TYPICAL
+from solver.solution import save_solution
+from tuner import space, storage
+from tuner.definition import StudyDefinition
+from tuner.evaluation import plot_evaluation
+from tuner.inner import plot_solution
+from tuner.objective import (
+    FailureClass,
+    StudyContext,
+    TrialOutcome,
+    WarmStart,
+    build_context,
+    run_trial,
+)
+
+log = logging.getLogger("gaittune.worker")
+
+#: Seconds between looks at the study while other workers' trials could meet its budget.
+POLL_S = 2.0
+#: A criterion whose normalising value is below this share of its typical size (e.g.
+#: ``knee_ligament`` in a walk that never hyperextends the knee) is normalised by that
+#: share of its typical size instead: dividing by ≈ 0 would make its weight meaningless.
+SCALE_FLOOR = 1e-3
+HEAD_STABILITY_CAVEAT = (
+    "head_stability optimised alone sits on its smoothing floor 2ε/v (the pelvis glides the "
+    "head at constant velocity): normalising by its value alone divides by the floor, not "
+    "by a walk's value"
+)
+
+
+class BudgetMet(Exception):
+    """This worker's new trial is beyond the study's budget (another worker took it)."""
+
+
+# --- normalisation -------------------------------------------------------------------
+
+
+def reference_weight_sets(definition: StudyDefinition) -> dict[str, dict[str, float]]:
+    """The reference solves of a normalisation, by label: the reference walk's weights,
+    or each criterion alone; none without normalisation."""
+    if definition.normalisation == "reference":
+        return {"reference": dict(definition.reference_weights)}
+    if definition.normalisation == "alone":
+        return {key: {key: 1.0} for key in definition.criteria}
+    return {}
+
+
+def scales_from(
+    definition: StudyDefinition, references: Mapping[str, Mapping[str, float]]
+) -> tuple[dict[str, float], list[str]]:
+    """Each criterion's normalising value from the reference solves' criteria (by label),
+    and the caveats to show with them."""
+    caveats: list[str] = []
+    scales: dict[str, float] = {}
+    for key in definition.criteria:
+        if definition.normalisation == "none":
+            scales[key] = 1.0
+            continue
+        label = "reference" if definition.normalisation == "reference" else key
+        value = float(references[label][key])
+        floor = SCALE_FLOOR * TYPICAL[key]
+        if not value > floor:
+            caveats.append(
+                f"{key}: {value:.3g} in the {label} solve, below {floor:.3g}; normalised by "
+                f"{floor:.3g} instead"
+            )
+            value = floor
+        scales[key] = value
+    if definition.normalisation == "alone" and "head_stability" in definition.criteria:
+        caveats.append(HEAD_STABILITY_CAVEAT)
+    return scales, caveats
+
+
+def ensure_references(study: optuna.Study, context: StudyContext) -> dict[str, float]:
+    """The study's normalising values: read from the study, or solved once and stored
+    (reference solutions as study artifacts, their criteria as system attributes).
+
+    Raises
+    ------
+    RuntimeError
+        A reference solve did not converge: the study cannot be normalised.
+    """
+    stored = study.user_attrs.get(storage.SCALES_ATTR)
+    if stored is not None:
+        return {k: float(v) for k, v in stored.items()}
+    definition = context.definition
+    # The reference solves' weights are the solver's own.
+    unscaled = dataclasses.replace(context, scales=dict.fromkeys(CRITERIA, 1.0))
+    references: dict[str, dict[str, float]] = {}
+    records: list[dict[str, Any]] = []
+    with tempfile.TemporaryDirectory(prefix="gaittune-") as tmp:
+        for label, weights in reference_weight_sets(definition).items():
+            log.info(
+                "reference solve %s (%s)",
+                label,
+                ", ".join(f"{k}={w:g}" for k, w in weights.items()),
+            )
+            outcome = run_trial(unscaled, weights)
+            solution = outcome.solution
+            if solution is None or not solution.success:
+                raise RuntimeError(
+                    f"the {label} reference solve ({weights}) did not converge "
+                    f"({outcome.status}): the study cannot be normalised; try another "
+                    "normalisation or a finer mesh"
+                )
+            path = save_solution(solution, Path(tmp) / f"reference-{label}.npz")
+            artifact = storage.upload(study, study, path)
+            references[label] = dict(solution.criteria)
+            records.append(
+                {
+                    "label": label,
+                    "weights": dict(solution.weights),
+                    "criteria": dict(solution.criteria),
+                    "regularisation": solution.regularisation,
+                    "artifact_id": artifact,
+                    "nlp": context.nlp,
+                    "success": True,
+                }
+            )
+    scales, caveats = scales_from(definition, references)
+    for caveat in caveats:
+        log.warning("normalisation: %s", caveat)
+    # Another worker may have stored them meanwhile: the first stored values win, so
+    # that every worker uses the same ones.
+    if study.user_attrs.get(storage.SCALES_ATTR) is None:
+        study.set_user_attr(storage.REFERENCES_ATTR, records)
+        study.set_user_attr("gaittune:normalisation_caveats", caveats)
+        study.set_user_attr(storage.SCALES_ATTR, scales)
+        for key, value in scales.items():
+            study.set_user_attr(f"normalisation/{key}", value)
+    return {k: float(v) for k, v in study.user_attrs[storage.SCALES_ATTR].items()}
+
+
+# --- one trial ------------------------------------------------------------------------
+
+
+def trial_attrs(outcome: TrialOutcome) -> dict[str, float]:
+    """A trial's user attributes: numbers only (the dashboard sorts numeric columns)."""
+    attrs: dict[str, float] = {
+        "failure_class": outcome.failure.value,
+        "solver/iterations": outcome.iterations,
+        "solver/wall_time_s": outcome.wall_time_s,
+        "warm_start/attempted": int(outcome.warm_attempted),
+        "warm_start/used": int(outcome.warm_used),
+    }
+    if outcome.warm_source is not None:
+        attrs["warm_start/source_trial"] = outcome.warm_source
+    attrs |= {f"weight/{k}": w for k, w in outcome.weights.items()}
+    attrs |= {f"solver_weight/{k}": w for k, w in outcome.solver_weights.items()}
+    s = outcome.solution
+    if s is not None:
+        attrs["solver/success"] = int(s.success)
+        attrs |= {f"criterion/{k}": v for k, v in s.criteria.items()}
+        attrs["regularisation"] = s.regularisation
+        attrs |= {f"walk/{k}": v for k, v in s.walk().items()}
+    if outcome.metrics is not None:
+        attrs |= outcome.metrics.as_flat_dict()
+    return storage.finite_attrs(attrs)
+
+
+def save_artifacts(
+    study: optuna.Study, trial: optuna.Trial, outcome: TrialOutcome, context: StudyContext
+) -> None:
+    """The gait figure, then the solution: the dashboard previews the first."""
+    solution = outcome.solution
+    if solution is None:
+        return
+    with tempfile.TemporaryDirectory(prefix="gaittune-") as tmp:
+        figure = Path(tmp) / storage.FIGURE_FILE
+        if outcome.metrics is not None:
+            plot_evaluation(solution.cycle, context.normative, outcome.metrics, figure)
+        else:
+            plot_solution(solution, figure)
+        storage.upload(study, trial, figure)
+        storage.upload(study, trial, save_solution(solution, Path(tmp) / storage.SOLUTION_FILE))
+
+
+def budget_rank(study: optuna.Study, trial: optuna.Trial) -> int:
+    """How many live trials (complete, running, waiting) come before ``trial``."""
+    live = study.get_trials(
+        deepcopy=False, states=(TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)
+    )
+    return sum(1 for t in live if t.number < trial.number)
+
+
+def warm_start(
+    study: optuna.Study, context: StudyContext, weights: Mapping[str, float]
+) -> WarmStart | None:
+    """The study's solved gait that scores best under ``weights``, from the storage."""
+    best = storage.best_candidate(storage.candidates(study, context.nlp), weights)
+    if best is None:
+        return None
+    return WarmStart(storage.fetch_solution(study, best.artifact_id), best.source_trial)
+
+
+def make_objective(
+    study: optuna.Study, context: StudyContext
+) -> Callable[[optuna.Trial], float | tuple[float, ...]]:
+    definition = context.definition
+
+    def objective(trial: optuna.Trial) -> float | tuple[float, ...]:
+        if budget_rank(study, trial) >= current_budget(study):
+            storage.set_trial_system_attr(trial, "gaittune:surplus", True)
+            raise BudgetMet(f"trial {trial.number}: the study's budget is met")
+        normalised = space.suggest(trial, definition)
+        start = warm_start(study, context, space.solver_weights(normalised, context.scales))
+        outcome = run_trial(context, normalised, start)
+        for key, value in trial_attrs(outcome).items():
+            trial.set_user_attr(key, value)
+        storage.set_trial_system_attr(trial, storage.NLP_ATTR, context.nlp)
+        storage.set_trial_system_attr(trial, "gaittune:failure", outcome.failure.name)
+        storage.set_trial_system_attr(trial, "gaittune:status", outcome.status)
+        if outcome.reasons:
+            storage.set_trial_system_attr(trial, "gaittune:reasons", "; ".join(outcome.reasons))
+        save_artifacts(study, trial, outcome, context)
+        trial.set_constraint("not_a_walk", 0.0 if outcome.failure is FailureClass.WALKS else 1.0)
+        return outcome.values[0] if len(outcome.values) == 1 else outcome.values
+
+    return objective
+
+
+# --- samplers -------------------------------------------------------------------------
+
+
+def make_sampler(
+    definition: StudyDefinition, worker_seed: int | None
+) -> optuna.samplers.BaseSampler:
+    """The definition's sampler, seeded for this worker.
+
+    Each worker (and each restart) needs its own seed: workers seeded alike would propose
+    the same points, and a resumed study would repeat its first ones.
+    """
+    name = definition.sampler
+    if name == "tpe":
+        # The constant liar keeps parallel workers from proposing the same point while
+        # their trials run.
+        return optuna.samplers.TPESampler(seed=worker_seed, multivariate=True, constant_liar=True)
+    if name == "cmaes":
+        return optuna.samplers.CmaEsSampler(seed=worker_seed)
+    if name == "gp":
+        try:
+            import torch  # noqa: F401
+        except ImportError:
+            raise ValueError("sampler gp needs PyTorch: pip install 'gaittune[gp]'") from None
+        return optuna.samplers.GPSampler(seed=worker_seed)
+    if name == "nsga2":
+        return optuna.samplers.NSGAIISampler(seed=worker_seed)
+    if name == "random":
+        return optuna.samplers.RandomSampler(seed=worker_seed)
+    return optuna.samplers.GridSampler(space.grid_space(definition), seed=worker_seed)
+
+
+def worker_seed(definition: StudyDefinition, worker_index: int, trials_so_far: int) -> int | None:
+    if definition.seed is None:
+        return None
+    return (definition.seed * 1_000_003 + worker_index * 10_007 + trials_so_far) % 2**31
+
+
+# --- the loop -------------------------------------------------------------------------
+
+
+def current_budget(study: optuna.Study) -> int:
+    """The study's trial budget (read each time: ``tune --trials`` may change it)."""
+    return int(study.user_attrs[storage.DEFINITION_ATTR]["trials"])
+
+
+def grid_size(definition: StudyDefinition) -> int | None:
+    if definition.sampler != "grid":
+        return None
+    return math.prod(len(v) for v in definition.grid.values())
+
+
+def effective_budget(study: optuna.Study, definition: StudyDefinition) -> int:
+    size = grid_size(definition)
+    budget = current_budget(study)
+    return budget if size is None else min(budget, size + len(definition.enqueue))
+
+
+def counts(study: optuna.Study) -> dict[TrialState, int]:
+    out = dict.fromkeys(TrialState, 0)
+    for t in study.get_trials(deepcopy=False):
+        out[t.state] += 1
+    return out
+
+
+@dataclass(frozen=True)
+class WorkerSummary:
+    trials: int
+    complete: int
+    budget: int
+    best: str
+
+
+def best_line(study: optuna.Study) -> str:
+    """The best trial so far, in words."""
+    feasible = [
+        t
+        for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+        if t.user_attrs.get("failure_class") == FailureClass.WALKS.value
+    ]
+    if not feasible:
+        return "no walk yet"
+    if len(study.directions) > 1:
+        return f"{len(study.best_trials)} on the Pareto front"
+    sign = 1 if study.direction == optuna.study.StudyDirection.MAXIMIZE else -1
+    best = max(feasible, key=lambda t: sign * float(t.values[0]))
+    return f"best {best.values[0]:.4f} (trial {best.number})"
+
+
+def progress_line(
+    study: optuna.Study, trial: optuna.trial.FrozenTrial, started: float, done_here: int
+) -> str:
+    """One line per finished trial: number, weights, value, class, best so far, ETA."""
+    c = counts(study)
+    budget = current_budget(study)
+    complete = c[TrialState.COMPLETE]
+    attrs = trial.user_attrs
+    weights = " ".join(
+        f"{k}={attrs[f'weight/{k}']:.3g}" for k in CRITERIA if f"weight/{k}" in attrs
+    )
+    failure = FailureClass(int(attrs.get("failure_class", 0)))
+    value = ", ".join(f"{v:.4f}" for v in trial.values or [])
+    source = attrs.get("warm_start/source_trial")
+    start = (
+        "cold"
+        if not attrs.get("warm_start/attempted")
+        else ("warm" if attrs.get("warm_start/used") else "warm→cold")
+        + (f" from #{int(source)}" if source is not None else " from a reference")
+    )
+    elapsed = time.monotonic() - started
+    running = max(1, c[TrialState.RUNNING])
+    per_trial = elapsed / max(1, done_here)
+    eta_s = max(0, budget - complete) * per_trial / running
+    return (
+        f"trial {trial.number} [{complete}/{budget}] {weights} → {value} "
+        f"({failure.description}; {start}, {int(attrs.get('solver/iterations', 0))} it, "
+        f"{attrs.get('solver/wall_time_s', 0.0):.1f} s) | {best_line(study)} | "
+        f"ETA {eta_s / 60:.1f} min"
+    )
+
+
+def run_worker(
+    storage_url: str,
+    study_name: str | None,
+    *,
+    worker_index: int = 0,
+    heartbeat_interval_s: int = storage.HEARTBEAT_INTERVAL_S,
+    grace_period_s: int = storage.GRACE_PERIOD_S,
+    echo: Callable[[str], None] = print,
+) -> WorkerSummary:
+    """Work a study until its budget of completed trials is met (across all workers)."""
+    backend = storage.open_storage(
+        storage_url, heartbeat_interval_s=heartbeat_interval_s, grace_period_s=grace_period_s
+    )
+    study = storage.load_named_study(backend, storage_url, study_name)
+    study_name = study.study_name
+    definition = storage.stored_definition(study)
+    context = build_context(definition, {})
+    scales = ensure_references(study, context)
+    context = dataclasses.replace(context, scales=scales)
+    sampler = make_sampler(definition, worker_seed(definition, worker_index, len(study.trials)))
+    study = optuna.load_study(study_name=study_name, storage=backend, sampler=sampler)
+    objective = make_objective(study, context)
+    started = time.monotonic()
+    done_here = 0
+
+    def report(s: optuna.Study, t: optuna.trial.FrozenTrial) -> None:
+        nonlocal done_here
+        if t.state is TrialState.COMPLETE:
+            done_here += 1
+            echo(progress_line(s, t, started, done_here))
+
+    while True:
+        c = counts(study)
+        budget = effective_budget(study, definition)
+        complete = c[TrialState.COMPLETE]
+        if complete >= budget:
+            break
+        claimed = complete + c[TrialState.RUNNING] + c[TrialState.WAITING]
+        if claimed >= budget and c[TrialState.WAITING] == 0:
+            fail_stale_trials(study)
+            time.sleep(POLL_S)
+            continue
+        study.optimize(objective, n_trials=1, catch=(BudgetMet,), callbacks=[report])
+    return WorkerSummary(
+        done_here, counts(study)[TrialState.COMPLETE], current_budget(study), best_line(study)
+    )
+
+
+# --- several workers ------------------------------------------------------------------
+
+
+def worker_command(
+    storage_url: str, study_name: str, index: int, heartbeat: int, grace: int
+) -> list[str]:
+    return [
+        sys.executable,
+        "-m",
+        "tuner.cli",
+        "worker",
+        "--storage",
+        storage_url,
+        "--study",
+        study_name,
+        "--index",
+        str(index),
+        "--heartbeat-interval",
+        str(heartbeat),
+        "--grace-period",
+        str(grace),
+    ]
+
+
+def run_workers(
+    storage_url: str,
+    study_name: str,
+    workers: int,
+    *,
+    heartbeat_interval_s: int = storage.HEARTBEAT_INTERVAL_S,
+    grace_period_s: int = storage.GRACE_PERIOD_S,
+) -> int:
+    """Run ``workers`` worker processes on a study and wait for them; their progress
+    lines are passed through. Ctrl-C stops them: finished trials are kept.
+
+    Returns the exit status (non-zero when a worker failed).
+    """
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    procs = [
+        subprocess.Popen(
+            worker_command(storage_url, study_name, i, heartbeat_interval_s, grace_period_s),
+            env=env,
+        )
+        for i in range(workers)
+    ]
+    try:
+        codes = [p.wait() for p in procs]
+    except KeyboardInterrupt:
+        for p in procs:
+            p.send_signal(signal.SIGINT)
+        codes = [p.wait() for p in procs]
+        return 130
+    return max(codes, default=0)
+
+
+# --- command line ---------------------------------------------------------------------
+
+
+def summary_lines(study: optuna.Study) -> list[str]:
+    """The closing summary: trials by class, the best weights and their agreement."""
+    c = counts(study)
+    complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    by_class = {f: 0 for f in FailureClass}
+    for t in complete:
+        by_class[FailureClass(int(t.user_attrs.get("failure_class", 0)))] += 1
+    lines = [
+        f"study {study.study_name}: {c[TrialState.COMPLETE]} of {current_budget(study)} trials "
+        "complete (" + ", ".join(f"{n} {f.description}" for f, n in by_class.items() if n) + ")"
+    ]
+    walks = [t for t in complete if t.user_attrs.get("failure_class") == FailureClass.WALKS.value]
+    if walks:
+        best = study.best_trials if len(study.directions) > 1 else [study.best_trial]
+        for t in best[:5]:
+            weights = ", ".join(
+                f"{k}={t.user_attrs[f'weight/{k}']:.4g}"
+                for k in CRITERIA
+                if f"weight/{k}" in t.user_attrs
+            )
+            lines.append(
+                f"best trial {t.number}: {weights}: overall R² {t.user_attrs['r2/overall']:.3f}, "
+                f"RMSE {t.user_attrs['rmse_sd/overall']:.2f} SD"
+            )
+    return lines
+
+
+def _storage_args(args: Any) -> dict[str, Any]:
+    return {"heartbeat_interval_s": args.heartbeat_interval, "grace_period_s": args.grace_period}
+
+
+def cli_tune(args: Any) -> int:
+    """``gaittune tune STUDY.yaml [--trials N] [--workers K] [--storage URL]``."""
+    from tuner.definition import load_definition, with_trials
+
+    definition = load_definition(args.study)
+    if args.trials is not None:
+        definition = with_trials(definition, args.trials)
+    if args.workers < 1:
+        raise ValueError(f"--workers must be ≥ 1, got {args.workers}")
+    url = args.storage
+    artifacts = Path(args.artifacts) if args.artifacts else storage.default_artifact_dir(url)
+    backend = storage.open_storage(url, **_storage_args(args))
+    study = storage.create_or_resume(backend, definition, artifacts)
+    done = counts(study)[TrialState.COMPLETE]
+    print(
+        f"study {definition.name} in {url}: {done} of {definition.trials} trials complete; "
+        f"artifacts in {study.user_attrs[storage.ARTIFACTS_ATTR]}",
+        flush=True,
+    )
+    try:
+        if args.workers == 1:
+            run_worker(url, definition.name, **_storage_args(args))
+            code = 0
+        else:
+            # The references are solved once, here, before the workers start.
+            ensure_references(study, build_context(definition, {}))
+            code = run_workers(url, definition.name, args.workers, **_storage_args(args))
+    except KeyboardInterrupt:
+        print(
+            "interrupted: finished trials are kept; run the same command to resume", file=sys.stderr
+        )
+        return 130
+    for line in summary_lines(study):
+        print(line)
+    print(f"report:    gaittune report --storage {url} --study {definition.name}")
+    print(f"dashboard: gaittune dashboard --storage {url}")
+    return code
+
+
+def cli_worker(args: Any) -> int:
+    """``gaittune worker --storage URL [--study NAME]``."""
+    try:
+        summary = run_worker(
+            args.storage, args.study, worker_index=args.index, **_storage_args(args)
+        )
+    except KeyboardInterrupt:
+        print("worker interrupted: finished trials are kept", file=sys.stderr)
+        return 130
+    print(
+        f"worker done: {summary.trials} trials here; {summary.complete} of {summary.budget} "
+        f"complete; {summary.best}"
+    )
+    return 0

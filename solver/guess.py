@@ -151,7 +151,14 @@ def from_solution(problem: BuiltProblem, solution: GaitSolution) -> Guess:
     Solved by the same configuration: its variables and IPOPT multipliers as they are
     (a warm start). Otherwise: its half cycle resampled to this problem's points, without
     multipliers.
+
+    Raises
+    ------
+    ValueError
+        The solution is of another model (by the model file's content; a solution that
+        does not say, from an older file, is taken as it is).
     """
+    check_model(problem, solution)
     duration, speed, x, u = resample_solution(problem, solution)
     if _same_problem(problem, solution):
         return Guess(x, u, duration, speed, solution.lam_x, solution.lam_g)
@@ -222,12 +229,14 @@ def closest_solution(
     pool : solved gaits; unconverged ones are passed over (their criteria describe no
         optimum).
     weights : the new weights, by key.
-    problem : when given, gaits of another NLP than ``problem``'s are passed over too.
+    problem : when given, gaits of another NLP or model than ``problem``'s are passed
+        over too.
 
     Raises
     ------
     ValueError
-        An empty pool, no converged gait (of ``problem``'s NLP) in it, or invalid weights.
+        An empty pool, no converged gait (of ``problem``'s model and NLP) in it, or invalid
+        weights.
     """
     if not pool:
         raise ValueError("no solved gait to warm-start from")
@@ -236,16 +245,39 @@ def closest_solution(
         raise ValueError(f"none of the {len(pool)} solved gaits converged")
     candidates = converged
     if problem is not None:
-        candidates = [s for s in converged if _same_problem(problem, s)]
+        candidates = [s for s in converged if _same_problem(problem, s) and _same_model(problem, s)]
         if not candidates:
             raise ValueError(
-                f"none of the {len(converged)} converged gaits is of this problem's NLP "
+                f"none of the {len(converged)} converged gaits is of this problem's model "
+                f"(model {problem.model_hash[:12]}) and NLP "
                 f"({', '.join(f'{k}={getattr(problem.config, k)!r}' for k in NLP_FIELDS)})"
             )
     return min(
         candidates,
         key=lambda s: objective_under(s.criteria, s.regularisation, s.weights, weights),
     )
+
+
+def check_model(problem: BuiltProblem, solution: GaitSolution) -> None:
+    """Refuse a solution of another model than ``problem``'s, by the model file's content
+    (:func:`solver.model.model_content_hash`): a copy of the same file elsewhere passes,
+    an edited one does not. A solution without a hash (an older file) passes.
+
+    Raises
+    ------
+    ValueError
+        Naming both hashes (their first 12 characters).
+    """
+    if not _same_model(problem, solution):
+        raise ValueError(
+            f"the solution is of another model (model {str(solution.model_hash)[:12]}) than "
+            f"the problem's (model {problem.model_hash[:12]})"
+        )
+
+
+def _same_model(problem: BuiltProblem, solution: GaitSolution) -> bool:
+    """The solution's model file had the problem's content (or it does not say)."""
+    return solution.model_hash is None or solution.model_hash == problem.model_hash
 
 
 def _same_problem(problem: BuiltProblem, solution: GaitSolution) -> bool:
@@ -260,8 +292,15 @@ def _same_problem(problem: BuiltProblem, solution: GaitSolution) -> bool:
 def resample_solution(
     problem: BuiltProblem, solution: GaitSolution
 ) -> tuple[float, float, np.ndarray, np.ndarray]:
-    """(T, speed, states, controls) of ``solution`` at ``problem``'s points (SI)."""
+    """(T, speed, states, controls) of ``solution`` at ``problem``'s points (SI).
+
+    Raises
+    ------
+    ValueError
+        The same NLP, but the solution is of another model's content (:func:`check_model`).
+    """
     if _same_problem(problem, solution):
+        check_model(problem, solution)
         return problem.unpack(solution.variables, solution.speed_m_s)
     cycle = solution.cycle
     half = (len(cycle.time) + 1) // 2

@@ -10,6 +10,7 @@ Planar: x anterior, y up, rotations about z (counter-clockwise positive).
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -319,6 +320,23 @@ def load_model(path: str | Path | None = None) -> Model:
     except json.JSONDecodeError as exc:
         raise ValueError(f"model file {path} is not valid JSON: {exc}") from None
     return model_from_dict(data)
+
+
+def model_content_hash(path: str | Path | None = None) -> str:
+    """SHA-256 (hex) of a model file's bytes (default: the built-in ``gait2d.json``).
+
+    By content, not by name: a copy elsewhere hashes the same, any edit differently.
+
+    Raises
+    ------
+    ValueError
+        The file does not exist.
+    """
+    path = Path(path) if path is not None else DEFAULT_MODEL_PATH
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except FileNotFoundError:
+        raise ValueError(f"model file not found: {path}") from None
 
 
 def save_model(model: Model, path: str | Path) -> None:

@@ -4,7 +4,9 @@ A :class:`GaitCycle` holds trajectories sampled over a gait cycle (or, with
 ``half_cycle=True``, over the half cycle the symmetric optimal control problem solves;
 Falisse et al. 2019, Moco's example2DWalking). :func:`assemble_full_cycle` builds the
 full cycle from the half by left–right swap; :func:`save` and :func:`load` store a cycle
-in a ``.npz`` file losslessly.
+in a ``.npz`` file losslessly. Files are written whole or not at all (a temporary file in
+the same folder, then renamed over the target): a reader, or a crash, never sees part of
+one.
 
 Conventions (OpenSim's, for the planar 2D_gait model): x anterior (the direction of
 progression), y up, rotations about z counter-clockwise positive; coordinates in rad or
@@ -18,7 +20,12 @@ its last sample is its first with the legs swapped and ``pelvis_tx`` advanced.
 
 from __future__ import annotations
 
+import functools
+import importlib.metadata
 import json
+import os
+import secrets
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -233,18 +240,40 @@ def assemble_full_cycle(
     )
 
 
-def save(cycle: GaitCycle, path: str | Path) -> Path:
-    """Write ``cycle`` to a ``.npz`` file (uncompressed, lossless float64).
+def _write_npz(path: str | Path, payload: Mapping[str, Any]) -> Path:
+    """Write arrays to an uncompressed ``.npz`` file, atomically.
 
-    Keys: ``format_version`` (int), ``time``, ``coordinates``, ``speeds``, ``grf_right``,
-    ``grf_left``, ``joint_moments``, ``excitations`` (float64 arrays as in
-    :class:`GaitCycle`), ``coordinate_names``, ``muscle_names`` (unicode string arrays),
-    ``body_mass_kg``, ``speed_m_s`` (float scalars), ``half_cycle`` (bool scalar). No
-    pickled objects: :func:`load` reads it with ``allow_pickle=False``.
+    The archive goes to a new temporary file in the target's folder, is flushed to disk
+    and renamed over the target (``os.replace``), so the target is always either the old
+    file or the whole new one. ``.npz`` is appended to a name without it, as
+    :func:`numpy.savez` would (it is given an open file here, and would not).
+
+    Returns
+    -------
+    Path
+        The file written.
     """
     path = Path(path)
     if path.suffix != ".npz":
-        path = path.with_name(path.name + ".npz")  # what np.savez would do, made explicit
+        path = path.with_name(path.name + ".npz")
+    temporary = path.with_name(f".{path.name}.{secrets.token_hex(8)}.tmp")
+    # O_EXCL: never write through a name that already exists (a planted link); mode 0o666
+    # less the umask, as a plain open would give the file.
+    fd = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        with os.fdopen(fd, "wb") as out:
+            np.savez(out, **payload)
+            out.flush()
+            os.fsync(out.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _cycle_payload(cycle: GaitCycle) -> dict[str, Any]:
+    """The arrays :func:`save` writes for ``cycle``."""
     payload: dict[str, Any] = {name: np.asarray(getattr(cycle, name)) for name in _ARRAY_FIELDS}
     payload.update(
         format_version=np.int64(NPZ_FORMAT_VERSION),
@@ -254,8 +283,20 @@ def save(cycle: GaitCycle, path: str | Path) -> Path:
         speed_m_s=np.float64(cycle.speed_m_s),
         half_cycle=np.bool_(cycle.half_cycle),
     )
-    np.savez(path, **payload)
-    return path
+    return payload
+
+
+def save(cycle: GaitCycle, path: str | Path) -> Path:
+    """Write ``cycle`` to a ``.npz`` file (uncompressed, lossless float64, atomically:
+    :func:`_write_npz`).
+
+    Keys: ``format_version`` (int), ``time``, ``coordinates``, ``speeds``, ``grf_right``,
+    ``grf_left``, ``joint_moments``, ``excitations`` (float64 arrays as in
+    :class:`GaitCycle`), ``coordinate_names``, ``muscle_names`` (unicode string arrays),
+    ``body_mass_kg``, ``speed_m_s`` (float scalars), ``half_cycle`` (bool scalar). No
+    pickled objects: :func:`load` reads it with ``allow_pickle=False``.
+    """
+    return _write_npz(path, _cycle_payload(cycle))
 
 
 def load(path: str | Path) -> GaitCycle:
@@ -298,9 +339,19 @@ def load(path: str | Path) -> GaitCycle:
         )
 
 
-SOLUTION_FORMAT_VERSION = 2
-#: Versions :func:`load_solution` reads (1 had no ``attempts``).
-READABLE_SOLUTION_FORMATS = (1, 2)
+SOLUTION_FORMAT_VERSION = 3
+#: Versions :func:`load_solution` reads (1 had no ``attempts``; 1 and 2 no ``model_hash``
+#: or ``code_version``).
+READABLE_SOLUTION_FORMATS = (1, 2, 3)
+
+
+@functools.cache
+def code_version() -> str:
+    """The installed gaittune's version, ``unknown`` when it is not installed."""
+    try:
+        return importlib.metadata.version("gaittune")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
 
 
 @dataclass(frozen=True)
@@ -358,6 +409,10 @@ class GaitSolution:
     at_bounds : variables pinned at a bound (name@point and which bound).
     primal_infeasibility, dual_infeasibility : IPOPT's at the last iterate (scaled NLP).
     attempts : every IPOPT run, in order (a failed first run is retried once).
+    model_hash : SHA-256 of the model file's content
+        (:func:`solver.model.model_content_hash`); ``None`` when not known (older files).
+    code_version : the gaittune version that solved it (:func:`code_version`); ``None``
+        when not known (older files).
     """
 
     cycle: GaitCycle
@@ -383,6 +438,8 @@ class GaitSolution:
     primal_infeasibility: float = float("nan")
     dual_infeasibility: float = float("nan")
     attempts: tuple[Attempt, ...] = ()
+    model_hash: str | None = None
+    code_version: str | None = None
 
     @property
     def weighted(self) -> dict[str, float]:
@@ -471,18 +528,19 @@ class GaitSolution:
             "primal_infeasibility": self.primal_infeasibility,
             "dual_infeasibility": self.dual_infeasibility,
             "attempts": [asdict(a) for a in self.attempts],
+            "model_hash": self.model_hash,
+            "code_version": self.code_version,
         }
 
 
 def save_solution(solution: GaitSolution, path: str | Path) -> Path:
-    """Write a solution to ``.npz``: the cycle's keys (so :func:`load` reads it as a
-    :class:`GaitCycle`), plus ``solution_json`` (the :meth:`GaitSolution.summary`),
+    """Write a solution to ``.npz``, once and atomically (:func:`_write_npz`): the cycle's
+    keys (so :func:`load` reads it as a :class:`GaitCycle`), plus ``solution_json`` (the
+    :meth:`GaitSolution.summary`, with ``model_hash`` and ``code_version``),
     ``solution_format_version``, ``activations``, ``actuator_torques``,
     ``actuator_names``, ``variables``, ``lam_x``, ``lam_g``. Lossless (float64, JSON
     floats round-trip exactly)."""
-    path = save(solution.cycle, path)
-    with np.load(path, allow_pickle=False) as data:
-        payload = {k: data[k] for k in data.files}
+    payload = _cycle_payload(solution.cycle)
     payload.update(
         solution_format_version=np.int64(SOLUTION_FORMAT_VERSION),
         solution_json=np.array(json.dumps(solution.summary())),
@@ -493,8 +551,7 @@ def save_solution(solution: GaitSolution, path: str | Path) -> Path:
         lam_x=np.asarray(solution.lam_x, dtype=np.float64),
         lam_g=np.asarray(solution.lam_g, dtype=np.float64),
     )
-    np.savez(path, **payload)
-    return path
+    return _write_npz(path, payload)
 
 
 def load_solution(path: str | Path) -> GaitSolution:
@@ -544,4 +601,6 @@ def load_solution(path: str | Path) -> GaitSolution:
         primal_infeasibility=float(meta["primal_infeasibility"]),
         dual_infeasibility=float(meta["dual_infeasibility"]),
         attempts=tuple(Attempt(**a) for a in meta.get("attempts", [])),
+        model_hash=meta.get("model_hash"),
+        code_version=meta.get("code_version"),
     )

@@ -157,5 +157,6 @@ def test_unconverged_and_other_problems_are_passed_over() -> None:
     pool = [failed, finer, mine]
     assert guesses.closest_solution(pool, NEW) is finer
     assert guesses.closest_solution(pool, NEW, problem=problem) is mine
-    with pytest.raises(ValueError, match="none of the 1 converged gaits is of this problem's NLP"):
+    only = r"none of the 1 converged gaits is of this problem's model .* and NLP"
+    with pytest.raises(ValueError, match=only):
         guesses.closest_solution([failed, finer], NEW, problem=problem)

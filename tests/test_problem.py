@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import importlib.metadata
+import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -14,6 +19,7 @@ from solver import guess as guesses
 from solver import problem as problem_module
 from solver.criteria import CRITERIA
 from solver.export import export_grf, export_states
+from solver.model import DEFAULT_MODEL_PATH, model_content_hash
 from solver.problem import (
     IPOPT_FIELDS,
     NLP_FIELDS,
@@ -24,7 +30,7 @@ from solver.problem import (
     mirror_matrices,
     solve,
 )
-from solver.solution import GaitSolution, load_solution, save_solution
+from solver.solution import GaitSolution, load, load_solution, save, save_solution
 from tuner.inner import parse_speed, parse_weights
 from tuner.normative import load_normative
 from tuner.tracking import kinematic_curves
@@ -166,6 +172,92 @@ def test_save_load_lossless(tmp_path: Path, problem: BuiltProblem, cold: GaitSol
     np.testing.assert_array_equal(back.activations, cold.activations)
     # A reloaded solution still warm-starts its own problem (multipliers included).
     assert guesses.from_solution(problem, back).lam_x is not None
+    # It says which model (by content) and which code solved it.
+    digest = hashlib.sha256(DEFAULT_MODEL_PATH.read_bytes()).hexdigest()
+    assert back.model_hash == cold.model_hash == problem.model_hash == digest
+    assert back.code_version == importlib.metadata.version("gaittune")
+
+
+def test_files_are_written_once_and_atomically(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, cold: GaitSolution
+) -> None:
+    writes: list[object] = []
+    real = np.savez
+
+    def counted(file: Any, **arrays: Any) -> None:
+        writes.append(file)
+        real(file, **arrays)
+
+    monkeypatch.setattr(np, "savez", counted)
+    # np.savez would append .npz to a name without it; so does save_solution, itself.
+    path = save_solution(cold, tmp_path / "s")
+    assert path == tmp_path / "s.npz" and len(writes) == 1
+    assert load_solution(path).summary() == cold.summary()
+    cycle_path = save(cold.cycle, tmp_path / "cycle")
+    assert cycle_path == tmp_path / "cycle.npz" and len(writes) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cycle.npz", "s.npz"]
+    # A write that fails halfway leaves the old file whole and no temporary file behind.
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+
+    def broken(file: Any, **arrays: Any) -> None:
+        file.write(b"PK half an archive")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savez", broken)
+    with pytest.raises(OSError, match="disk full"):
+        save_solution(cold, path)
+    with pytest.raises(OSError, match="disk full"):
+        save(cold.cycle, cycle_path)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+    np.testing.assert_array_equal(load(cycle_path).time, cold.cycle.time)
+
+
+def test_format_2_solutions_still_load(
+    tmp_path: Path, problem: BuiltProblem, cold: GaitSolution
+) -> None:
+    path = save_solution(cold, tmp_path / "s.npz")
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    meta = json.loads(str(arrays["solution_json"]))
+    del meta["model_hash"], meta["code_version"]
+    arrays.update(solution_format_version=np.int64(2), solution_json=np.array(json.dumps(meta)))
+    old = tmp_path / "old.npz"
+    np.savez(old, **arrays)
+    back = load_solution(old)
+    assert back.model_hash is None and back.code_version is None
+    # Without a hash there is nothing to check: it still warm-starts its own problem.
+    assert guesses.from_solution(problem, back).lam_x is not None
+
+
+def test_a_solution_of_another_model_is_refused(
+    tmp_path: Path, problem: BuiltProblem, cold: GaitSolution
+) -> None:
+    copy = tmp_path / "copy.json"
+    shutil.copyfile(DEFAULT_MODEL_PATH, copy)
+    text = copy.read_text()
+    assert text.count('"max_isometric_force": 2700.0') == 2  # the hamstrings of both legs
+    edited = tmp_path / "edited.json"
+    edited.write_text(
+        text.replace('"max_isometric_force": 2700.0', '"max_isometric_force": 2701.0', 1)
+    )
+    # The same content under another path: the same model, a solution of it is taken
+    # (resampled, as the model path is part of the NLP's configuration).
+    elsewhere = get_problem(ProblemConfig(intervals=MESH, model_path=str(copy)))
+    assert elsewhere.model_hash == problem.model_hash == cold.model_hash
+    assert guesses.from_solution(elsewhere, cold).states.shape[1] == elsewhere.n_points
+    # A solution of the edited copy (one muscle 1 N stronger) is refused for the original.
+    other_hash = model_content_hash(edited)
+    assert other_hash != problem.model_hash
+    foreign = dataclasses.replace(cold, model_hash=other_hash)
+    message = f"another model \\(model {other_hash[:12]}\\).*model {problem.model_hash[:12]}"
+    with pytest.raises(ValueError, match=message):
+        guesses.from_solution(problem, foreign)
+    with pytest.raises(ValueError, match=message):
+        guesses.resample_solution(problem, foreign)
+    # Choosing a warm start passes it over.
+    assert guesses.closest_solution([foreign, cold], {"cot": 1.0}, problem=problem) is cold
+    with pytest.raises(ValueError, match="of this problem's model"):
+        guesses.closest_solution([foreign], {"cot": 1.0}, problem=problem)
 
 
 @pytest.mark.opensim

@@ -2,22 +2,31 @@
 
 CasADi's virtual machine evaluates the per-point kernel's Hessian about ten times slower
 than the same code compiled (51 points: 28.7 ms against 2.8 ms at ``-O1``, measured
-here). The library's name is the hash of the generated C, the compiler and its flags, so
-a changed model or kernel can never load a stale library, and concurrent processes that
-compile the same kernel write the same file (the last atomic rename wins).
+here). The library's name is the hash of the generated C, the compiler (its name and
+what ``--version`` says), its flags, CasADi's version and the platform, so a changed model,
+kernel or toolchain can never load a stale library. Processes that need the same library
+at once compile it once: the first takes a lock on ``<library>.lock``, the others wait for
+it and load what it wrote.
 
-Cache directory: ``$GAITTUNE_CACHE`` or ``~/.cache/gaittune``. Compiler: ``$CC`` or the
-first of ``cc``, ``gcc``, ``clang`` on the PATH. Without one the kernels run in CasADi's
-virtual machine (slower, same results) and a warning says so.
+Cache directory: ``$GAITTUNE_CACHE`` or ``~/.cache/gaittune``; when that cannot be
+written, a private folder of this user's in the system's temporary folder (never one that
+another user could have made and planted a library in). Compiler: ``$CC`` or the first of
+``cc``, ``gcc``, ``clang`` on the PATH. Without one the kernels run in CasADi's virtual
+machine (slower, same results) and a warning says so.
 """
 
 from __future__ import annotations
 
+import fcntl
+import functools
 import hashlib
 import logging
 import os
+import platform
 import shutil
+import stat
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -36,7 +45,7 @@ def cache_dir() -> Path:
 
 
 def _writable(folder: Path) -> Path:
-    """``folder``, created if need be, or a per-user temporary folder when it cannot be
+    """``folder``, created if need be, or :func:`_private_fallback` when it cannot be
     written (a read-only home): a warning says which."""
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -44,10 +53,61 @@ def _writable(folder: Path) -> Path:
             return folder
     except OSError:
         pass
-    fallback = Path(tempfile.gettempdir()) / f"gaittune-cache-{os.getuid()}"
-    fallback.mkdir(parents=True, exist_ok=True)
+    fallback = _private_fallback()
     log.warning("cache %s is not writable; compiled kernels go to %s", folder, fallback)
     return fallback
+
+
+def untrusted(folder: Path) -> str | None:
+    """Why ``folder`` may not hold libraries this process loads, or ``None`` when only
+    this user can have put anything in it: a real folder (not a symbolic link), owned by
+    this user, with no permissions for group or others."""
+    try:
+        info = os.lstat(folder)
+    except OSError as exc:
+        return f"cannot inspect it: {exc}"
+    if stat.S_ISLNK(info.st_mode):
+        return "it is a symbolic link"
+    if not stat.S_ISDIR(info.st_mode):
+        return "it is not a folder"
+    if info.st_uid != os.getuid():
+        return f"it belongs to uid {info.st_uid}, not {os.getuid()}"
+    if info.st_mode & 0o077:
+        return f"its mode {stat.S_IMODE(info.st_mode):#o} lets group or others in"
+    return None
+
+
+def _tighten(folder: Path) -> None:
+    """Make a folder of this user's that no one else can write (one an older version made
+    with the umask's mode, 0o755) private: only this user can have filled it."""
+    info = os.lstat(folder)
+    own_folder = stat.S_ISDIR(info.st_mode) and info.st_uid == os.getuid()
+    if own_folder and info.st_mode & 0o077 and not info.st_mode & 0o022:
+        os.chmod(folder, 0o700)
+
+
+@functools.cache
+def _private_fallback() -> Path:
+    """``<tempdir>/gaittune-cache-<uid>`` (mode 0o700) when it is this user's alone
+    (:func:`untrusted`), else a new private folder for this process (with a warning)."""
+    folder = Path(tempfile.gettempdir()) / f"gaittune-cache-{os.getuid()}"
+    try:
+        folder.mkdir(mode=0o700, exist_ok=True)
+        _tighten(folder)
+        reason = untrusted(folder)
+    except OSError as exc:
+        reason = str(exc)
+    if reason is None:
+        return folder
+    fresh = Path(tempfile.mkdtemp(prefix="gaittune-cache-"))
+    log.warning(
+        "not using %s as the kernel cache (%s); this process compiles into %s "
+        "(remove that folder, or make it yours with mode 700, to cache across processes)",
+        folder,
+        reason,
+        fresh,
+    )
+    return fresh
 
 
 def find_compiler() -> str | None:
@@ -60,6 +120,65 @@ def find_compiler() -> str | None:
         if path:
             return path
     return None
+
+
+@functools.cache
+def compiler_identity(compiler: str) -> str:
+    """The first line ``compiler --version`` prints (``unknown`` when it prints none),
+    asked once per process and compiler."""
+    try:
+        run = subprocess.run(
+            [compiler, "--version"], capture_output=True, text=True, timeout=60, check=False
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+    lines = (run.stdout or run.stderr).strip().splitlines()
+    return lines[0].strip() if run.returncode == 0 and lines else "unknown"
+
+
+def library_key(source: str, compiler: str) -> str:
+    """The hash that names a library: of the C ``source``, the compiler's name and
+    identity (:func:`compiler_identity`), :data:`FLAGS`, CasADi's version and the
+    platform (machine and operating system; not Python's version, which the library does
+    not depend on)."""
+    parts = [
+        source,
+        os.path.basename(compiler),
+        compiler_identity(compiler),
+        *FLAGS,
+        ca.CasadiMeta.version(),
+        platform.machine(),
+        sys.platform,
+    ]
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:20]
+
+
+def _compile(source: str, compiler: str, library: Path, name: str) -> None:
+    """Compile ``source`` into ``library``, unless another process has meanwhile: under an
+    exclusive lock on ``<library>.lock``, so that processes starting together compile once
+    (the others wait and find the library)."""
+    lock = os.open(library.with_name(library.name + ".lock"), os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if library.exists():
+            return
+        log.info("compiling %s (once per model and version, about 20 s)", name)
+        t0 = time.perf_counter()
+        with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
+            c_file = Path(tmp) / f"{name}.c"
+            c_file.write_text(source)
+            built = Path(tmp) / library.name
+            run = subprocess.run(
+                [compiler, *FLAGS, str(c_file), "-o", str(built), "-lm"],
+                capture_output=True,
+                text=True,
+            )
+            if run.returncode != 0:
+                raise RuntimeError(f"compiling {name} failed:\n{run.stderr[-2000:]}")
+            os.replace(built, library)
+        log.info("compiled %s in %.1f s: %s", name, time.perf_counter() - t0, library)
+    finally:
+        os.close(lock)  # releases the lock
 
 
 def compile_functions(
@@ -83,24 +202,7 @@ def compile_functions(
     for f in functions:
         cg.add(f)
     source = cg.dump()
-    key = hashlib.sha256(
-        "\n".join([source, os.path.basename(compiler), *FLAGS, ca.CasadiMeta.version()]).encode()
-    ).hexdigest()[:20]
-    library = _writable(cache_dir()) / f"{name}-{key}.so"
+    library = _writable(cache_dir()) / f"{name}-{library_key(source, compiler)}.so"
     if not library.exists():
-        log.info("compiling %s (once per model and version, about 20 s)", name)
-        t0 = time.perf_counter()
-        with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
-            c_file = Path(tmp) / f"{name}.c"
-            c_file.write_text(source)
-            built = Path(tmp) / library.name
-            run = subprocess.run(
-                [compiler, *FLAGS, str(c_file), "-o", str(built), "-lm"],
-                capture_output=True,
-                text=True,
-            )
-            if run.returncode != 0:
-                raise RuntimeError(f"compiling {name} failed:\n{run.stderr[-2000:]}")
-            os.replace(built, library)
-        log.info("compiled %s in %.1f s: %s", name, time.perf_counter() - t0, library)
+        _compile(source, compiler, library, name)
     return tuple(ca.external(f.name(), str(library), {"enable_fd": True}) for f in functions)

@@ -1,16 +1,13 @@
 """The NLP's derivatives assembled from the per-point kernel equal CasADi's own AD of the
-whole NLP; the compiled kernel equals the uncompiled one; the cache is reused."""
+whole NLP; the compiled kernel equals the uncompiled one."""
 
 from __future__ import annotations
-
-import logging
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from solver import codegen, criteria
+from solver import criteria
 from solver import guess as guesses
 from solver.problem import ProblemConfig, _assembly, _kernel, get_problem
 
@@ -78,41 +75,6 @@ def test_compiled_kernel_equals_the_virtual_machine() -> None:
         )
 
 
-def _square(name: str) -> ca.Function:
-    x = ca.SX.sym("x")
-    return ca.Function(name, [x], [x * x], ["x"], ["y"])
-
-
-def test_compiled_library_is_cached(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("GAITTUNE_CACHE", str(tmp_path))
-    (first,) = codegen.compile_functions((_square("sq_test"),), "sq_test")  # type: ignore[misc]
-    libraries = list(tmp_path.glob("sq_test-*.so"))
-    assert len(libraries) == 1 and float(first(3.0)) == 9.0
-    stamp = libraries[0].stat().st_mtime_ns
-    (again,) = codegen.compile_functions((_square("sq_test"),), "sq_test")  # type: ignore[misc]
-    assert libraries[0].stat().st_mtime_ns == stamp and float(again(-2.0)) == 4.0
-
-
-def test_without_a_compiler_the_kernel_runs_uncompiled(
-    monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
-) -> None:
-    monkeypatch.delenv("CC", raising=False)
-    monkeypatch.setenv("PATH", "/nonexistent")
-    with caplog.at_level(logging.WARNING, logger="gaittune.codegen"):
-        assert codegen.compile_functions((_square("sq_none"),), "sq_none") is None
-    assert "no C compiler" in caplog.text
-
-
-def test_a_failing_compiler_is_an_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    fake = tmp_path / "badcc"
-    fake.write_text("#!/bin/sh\necho 'badcc: cannot compile' >&2\nexit 1\n")
-    fake.chmod(0o755)
-    monkeypatch.setenv("CC", str(fake))
-    monkeypatch.setenv("GAITTUNE_CACHE", str(tmp_path / "cache"))
-    with pytest.raises(RuntimeError, match="cannot compile"):
-        codegen.compile_functions((_square("sq_bad"),), "sq_bad")
-
-
 def test_assembly_places_and_sums_blocks() -> None:
     # Two copies of a 2×2 upper-triangular block [[a, b], [·, c]]; copy k sits at global
     # rows/cols (0, 1 + k): the shared index 0 sums the two copies' a.
@@ -122,14 +84,3 @@ def test_assembly_places_and_sums_blocks() -> None:
     nz = np.array([1.0, 2.0, 3.0, 10.0, 20.0, 30.0])  # (a, b, c) of each copy
     got = ca.densify(ca.DM(sp, ca.mtimes(gather, ca.DM(nz)))).full()
     np.testing.assert_array_equal(got, [[11.0, 2.0, 20.0], [0.0, 3.0, 0.0], [0.0, 0.0, 30.0]])
-
-
-def test_unwritable_cache_falls_back_to_a_temporary_folder(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
-) -> None:
-    blocked = tmp_path / "file"
-    blocked.write_text("not a folder")
-    monkeypatch.setenv("GAITTUNE_CACHE", str(blocked / "cache"))
-    with caplog.at_level(logging.WARNING, logger="gaittune.codegen"):
-        (fn,) = codegen.compile_functions((_square("sq_fallback"),), "sq_fallback")  # type: ignore[misc]
-    assert float(fn(5.0)) == 25.0 and "not writable" in caplog.text

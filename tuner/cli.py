@@ -168,7 +168,12 @@ def build_parser() -> argparse.ArgumentParser:
     tune = commands.add_parser("tune", help="create or resume a study and run its workers")
     tune.add_argument("study", help="the study definition (YAML)")
     tune.add_argument("--trials", type=int, default=None, help="trial budget (overrides the file)")
-    tune.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    tune.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="worker processes (default 1; 0: prepare the study for workers started elsewhere)",
+    )
     tune.add_argument(
         "--artifacts", default=None, help="artifact folder (default: beside the storage file)"
     )

@@ -52,6 +52,7 @@ ARTIFACTS_ATTR = "gaittune:artifacts"
 REFERENCES_ATTR = "gaittune:references"
 SCALES_ATTR = "gaittune:scales"
 NLP_ATTR = "gaittune:nlp"
+WORKER_ATTR = "gaittune:worker"
 #: A trial's artifacts, uploaded in this order so that the dashboard shows the figure
 #: first and compares trials by it.
 FIGURE_FILE = "gait.png"

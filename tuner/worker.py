@@ -18,6 +18,7 @@ import logging
 import math
 import os
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -34,7 +35,7 @@ from optuna.trial import TrialState
 from solver.criteria import CRITERIA, TYPICAL
 from solver.solution import save_solution
 from tuner import space, storage
-from tuner.definition import StudyDefinition
+from tuner.definition import Budget, StudyDefinition
 from tuner.evaluation import plot_evaluation
 from tuner.inner import plot_solution
 from tuner.objective import (
@@ -59,6 +60,11 @@ HEAD_STABILITY_CAVEAT = (
     "head at constant velocity): normalising by its value alone divides by the floor, not "
     "by a walk's value"
 )
+
+
+def worker_id() -> str:
+    """``host:pid`` of this process (which worker ran a trial)."""
+    return f"{socket.gethostname()}:{os.getpid()}"
 
 
 class BudgetMet(Exception):
@@ -117,8 +123,13 @@ def ensure_references(study: optuna.Study, context: StudyContext) -> dict[str, f
     if stored is not None:
         return {k: float(v) for k, v in stored.items()}
     definition = context.definition
-    # The reference solves' weights are the solver's own.
-    unscaled = dataclasses.replace(context, scales=dict.fromkeys(CRITERIA, 1.0))
+    # The reference solves' weights are the solver's own, and their budget the solver's
+    # default: they set the study up, they are not trials.
+    unscaled = dataclasses.replace(
+        context,
+        scales=dict.fromkeys(CRITERIA, 1.0),
+        definition=definition.model_copy(update={"budget": Budget()}),
+    )
     references: dict[str, dict[str, float]] = {}
     records: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="gaittune-") as tmp:
@@ -235,6 +246,7 @@ def make_objective(
         if budget_rank(study, trial) >= current_budget(study):
             storage.set_trial_system_attr(trial, "gaittune:surplus", True)
             raise BudgetMet(f"trial {trial.number}: the study's budget is met")
+        storage.set_trial_system_attr(trial, storage.WORKER_ATTR, worker_id())
         normalised = space.suggest(trial, definition)
         start = warm_start(study, context, space.solver_weights(normalised, context.scales))
         outcome = run_trial(context, normalised, start)
@@ -516,8 +528,8 @@ def cli_tune(args: Any) -> int:
     definition = load_definition(args.study)
     if args.trials is not None:
         definition = with_trials(definition, args.trials)
-    if args.workers < 1:
-        raise ValueError(f"--workers must be ≥ 1, got {args.workers}")
+    if args.workers < 0:
+        raise ValueError(f"--workers must be ≥ 0, got {args.workers}")
     url = args.storage
     artifacts = Path(args.artifacts) if args.artifacts else storage.default_artifact_dir(url)
     backend = storage.open_storage(url, **_storage_args(args))
@@ -533,8 +545,12 @@ def cli_tune(args: Any) -> int:
             run_worker(url, definition.name, **_storage_args(args))
             code = 0
         else:
-            # The references are solved once, here, before the workers start.
+            # The references are solved once, here, before any worker starts.
             ensure_references(study, build_context(definition, {}))
+            if args.workers == 0:
+                print(f"study {definition.name} is ready: start workers with")
+                print(f"  gaittune worker --storage {url} --study {definition.name}")
+                return 0
             code = run_workers(url, definition.name, args.workers, **_storage_args(args))
     except KeyboardInterrupt:
         print(

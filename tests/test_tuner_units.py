@@ -1,0 +1,211 @@
+"""The tuner's pieces without solving: definitions, the search space, normalisation,
+warm-start ranking, budgets."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pytest
+
+from solver.criteria import CRITERIA, TYPICAL
+from tuner import space
+from tuner.definition import (
+    CRITERIA as DEFINITION_CRITERIA,
+)
+from tuner.definition import (
+    DefinitionError,
+    StudyDefinition,
+    load_definition,
+    parse_definition,
+)
+from tuner.objective import PENALTY, FailureClass, objective_values
+from tuner.storage import Candidate, best_candidate, finite_attrs
+from tuner.worker import HEAD_STABILITY_CAVEAT, scales_from, worker_seed
+
+MINIMAL = """\
+name: smoke
+criteria: [cot, muscle_activity, head_stability]
+mesh: 15
+trials: 6
+sampler: tpe
+objective: r2
+seed: 7
+"""
+
+
+def test_definition_keys_are_the_solvers() -> None:
+    assert DEFINITION_CRITERIA == CRITERIA
+
+
+def test_the_issue_minimal_file_is_a_valid_study(tmp_path: Path) -> None:
+    path = tmp_path / "smoke.yaml"
+    path.write_text(MINIMAL)
+    d = load_definition(path)
+    assert (d.name, d.mesh, d.trials, d.sampler, d.objective, d.seed) == (
+        "smoke",
+        15,
+        6,
+        "tpe",
+        "r2",
+        7,
+    )
+    # One dimension fewer than criteria: the first is fixed.
+    assert d.fixed_criterion == "cot"
+    assert d.searched == ("muscle_activity", "head_stability")
+    assert parse_definition(d.model_dump(mode="json")) == d
+
+
+BASE = {"name": "s", "criteria": ["cot", "impact"]}
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"criteria": ["cot", "walking_fast"]}, "criteria: unknown criteria ['walking_fast']"),
+        ({"criteria": ["cot", "cot"]}, "criteria: a criterion is listed twice"),
+        ({"criteria": []}, "criteria:"),
+        ({"name": "a b"}, "name:"),
+        ({"mesh": 2}, "mesh:"),
+        ({"mesh": 5000}, "mesh:"),
+        ({"trials": 0}, "trials:"),
+        ({"ranges": {"impact": [10, 1]}}, "ranges.impact"),
+        ({"ranges": {"impact": [0, 1]}}, "ranges.impact.low"),
+        ({"ranges": {"cot": [0.1, 1]}}, "ranges.cot: not a searched criterion"),
+        ({"sampler": "annealing"}, "sampler:"),
+        ({"objective": "fastest"}, "objective:"),
+        ({"normative": "nowhere"}, "normative: Value error, unknown normative set"),
+        ({"normalisation": "max"}, "normalisation:"),
+        ({"speed": 9.0}, "speed"),
+        ({"scheme": "euler"}, "scheme:"),
+        ({"budget": {"iterations": 0}}, "budget.iterations:"),
+        ({"budget": {"wall_time_s": -1}}, "budget.wall_time_s:"),
+        ({"budget": {"warm_iters": 5}}, "budget.warm_iters: Extra inputs"),
+        ({"fixed": "knee_ligament"}, "fixed: 'knee_ligament' is not one of the study's criteria"),
+        ({"parametrisation": "simplex", "ranges": {"impact": [1, 2]}}, "ranges: a simplex"),
+        ({"sampler": "grid"}, "grid: the grid sampler needs"),
+        ({"grid": {"impact": [1.0]}}, "grid: only the grid sampler"),
+        ({"sampler": "grid", "grid": {"impact": [0.0]}}, "grid.impact: needs finite values > 0"),
+        ({"enqueue": [{"cot": 1.0}]}, "enqueue[0]: needs exactly the searched criteria"),
+        ({"sampler": "cmaes", "objective": "both"}, "sampler: cmaes searches one objective"),
+        ({"sampler": "nsga2"}, "sampler: nsga2 needs objective 'both'"),
+        ({"criteria": ["cot", "tracking"]}, "tracking_normative: the tracking criterion"),
+        ({"reference_weights": {"cot": 0}}, "reference_weights:"),
+        ({"colour": "red"}, "colour: Extra inputs are not permitted"),
+    ],
+)
+def test_each_bad_field_is_named(change: dict[str, object], field: str) -> None:
+    with pytest.raises(DefinitionError) as info:
+        parse_definition({**BASE, **change}, "s.yaml")
+    assert field.replace("Value error, ", "") in str(info.value)
+    assert str(info.value).startswith("s.yaml: ")
+
+
+def test_unreadable_and_malformed_files_are_named(tmp_path: Path) -> None:
+    with pytest.raises(DefinitionError, match="cannot read the study file"):
+        load_definition(tmp_path / "missing.yaml")
+    with pytest.raises(DefinitionError, match="cannot read the study file"):
+        load_definition(tmp_path)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: [unclosed\n")
+    with pytest.raises(DefinitionError, match="not valid YAML"):
+        load_definition(bad)
+    bad.write_text("- just\n- a list\n")
+    with pytest.raises(DefinitionError, match="expected a mapping"):
+        load_definition(bad)
+
+
+def _trial(definition: StudyDefinition, params: dict[str, float]) -> optuna.trial.FixedTrial:
+    return optuna.trial.FixedTrial(params)
+
+
+def test_fixed_parametrisation_samples_one_dimension_fewer() -> None:
+    d = parse_definition({"name": "s", "criteria": ["cot", "impact", "head_stability"]})
+    dists = space.distributions(d)
+    assert list(dists) == ["impact", "head_stability"]
+    assert all(getattr(x, "log", False) for x in dists.values())
+    w = space.suggest(_trial(d, {"impact": 0.5, "head_stability": 3.0}), d)  # type: ignore[arg-type]
+    assert w == {"cot": 1.0, "impact": 0.5, "head_stability": 3.0}
+    assert space.params_from_weights(d, w) == {"impact": 0.5, "head_stability": 3.0}
+
+
+def test_simplex_round_trip_and_uniformity() -> None:
+    d = parse_definition(
+        {"name": "s", "criteria": ["cot", "impact", "head_stability"], "parametrisation": "simplex"}
+    )
+    assert list(space.distributions(d)) == ["cot", "impact"]
+    weights = {"cot": 2.0, "impact": 1.0, "head_stability": 1.0}
+    params = space.params_from_weights(d, weights)
+    back = space.weights_from_params(d, params)
+    assert back == pytest.approx({"cot": 0.5, "impact": 0.25, "head_stability": 0.25}, rel=1e-12)
+    # Uniform stick fractions give Dirichlet(1, 1, 1): each share has mean 1/3 and
+    # variance (1·2)/(3²·4) = 1/18.
+    rng = np.random.default_rng(0)
+    samples = np.array(
+        [
+            list(space.weights_from_params(d, {"cot": u, "impact": v}).values())
+            for u, v in rng.uniform(size=(20000, 2))
+        ]
+    )
+    np.testing.assert_allclose(samples.sum(axis=1), 1.0, rtol=1e-12)
+    np.testing.assert_allclose(samples.mean(axis=0), 1 / 3, atol=0.01)
+    np.testing.assert_allclose(samples.var(axis=0), 1 / 18, atol=0.003)
+
+
+def test_solver_weights_divide_by_the_normalising_values() -> None:
+    assert space.solver_weights({"cot": 1.0, "impact": 2.0}, {"cot": 4.0, "impact": 8e3}) == {
+        "cot": 0.25,
+        "impact": 2.5e-4,
+    }
+    with pytest.raises(ValueError, match="'impact' has no positive normalising value"):
+        space.solver_weights({"impact": 1.0}, {"impact": 0.0})
+
+
+def test_scales_from_references_floor_and_caveats() -> None:
+    d = parse_definition({"name": "s", "criteria": ["cot", "knee_ligament"]})
+    scales, caveats = scales_from(d, {"reference": {"cot": 3.2, "knee_ligament": 0.0}})
+    assert scales == {"cot": 3.2, "knee_ligament": 1e-3 * TYPICAL["knee_ligament"]}
+    assert len(caveats) == 1 and caveats[0].startswith("knee_ligament: 0 in the reference solve")
+    alone = parse_definition(
+        {"name": "s", "criteria": ["cot", "head_stability"], "normalisation": "alone"}
+    )
+    scales, caveats = scales_from(
+        alone,
+        {"cot": {"cot": 3.0, "head_stability": 9.0}, "head_stability": {"head_stability": 0.17}},
+    )
+    assert scales == {"cot": 3.0, "head_stability": 0.17}
+    assert HEAD_STABILITY_CAVEAT in caveats
+    none = parse_definition({"name": "s", "criteria": ["cot", "impact"], "normalisation": "none"})
+    assert scales_from(none, {}) == ({"cot": 1.0, "impact": 1.0}, [])
+
+
+def test_best_candidate_ranks_in_the_new_weights_units() -> None:
+    # Two solved gaits; their objective under new weights w = (cot 1, impact 1e-4) by hand:
+    # A: 1·2.0 + 1e-4·5000 + reg 0.1 / (Σ w_old·s = 1·2 + 0·1e4 = 2) · (Σ w·s = 2 + 1) = 2.65
+    # B: 1·2.4 + 1e-4·1000 + reg 0.02 / (0·2 + 1e-4·1e4 = 1) · 3 = 2.56
+    a = Candidate(0, {"cot": 2.0, "impact": 5000.0}, {"cot": 1.0}, 0.1, "a")
+    b = Candidate(1, {"cot": 2.4, "impact": 1000.0}, {"impact": 1e-4}, 0.02, "b")
+    new = {"cot": 1.0, "impact": 1e-4}
+    assert best_candidate([a, b], new) is b
+    # Scaling every new weight leaves the choice unchanged.
+    assert best_candidate([a, b], {k: 1e3 * w for k, w in new.items()}) is b
+    assert best_candidate([], new) is None
+
+
+def test_objective_values_and_penalties() -> None:
+    assert objective_values("r2", None) == (PENALTY["r2"],)
+    assert objective_values("both", None) == (PENALTY["r2"], PENALTY["rmse"])
+    assert [f.value for f in FailureClass] == [0, 1, 2, 3, 4]
+
+
+def test_user_attributes_are_finite_numbers() -> None:
+    assert finite_attrs({"a": 1.0, "b": math.nan, "c": math.inf, "d": 2}) == {"a": 1.0, "d": 2.0}
+
+
+def test_worker_seeds_differ_per_worker_and_restart() -> None:
+    d = parse_definition({**BASE, "seed": 7})
+    seeds = {worker_seed(d, i, n) for i in range(3) for n in (0, 5)}
+    assert len(seeds) == 6
+    assert worker_seed(parse_definition(BASE), 0, 0) is None

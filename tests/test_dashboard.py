@@ -184,11 +184,6 @@ def test_the_dashboard_api_shows_the_study_its_trials_and_their_artifacts(
     assert study_id == trials[0]["study_id"]
 
 
-@pytest.mark.xfail(
-    reason="optuna-dashboard lists a trial's artifacts in the order the storage returns its "
-    "system attributes: on SQLite by key, i.e. by the random artifact id, not upload order",
-    strict=False,
-)
 def test_the_dashboard_lists_the_figure_before_the_solution(dashboard: Dashboard) -> None:
     _, detail = study_detail(dashboard)
     for t in detail["trials"]:

@@ -18,9 +18,12 @@ any trial can be plotted or warm-started from later, by any worker that sees the
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
+import mimetypes
 import tempfile
+import uuid
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -28,8 +31,8 @@ from pathlib import Path
 from typing import Any
 
 import optuna
-from optuna.artifacts import FileSystemArtifactStore, download_artifact, upload_artifact
-from optuna.artifacts._upload import ARTIFACTS_ATTR_PREFIX
+from optuna.artifacts import FileSystemArtifactStore, download_artifact
+from optuna.artifacts._upload import ARTIFACTS_ATTR_PREFIX, ArtifactMeta
 from optuna.storages import BaseStorage, RDBStorage, RetryHeartbeatStaleTrialCallback
 from optuna.storages.journal import JournalFileBackend, JournalStorage
 from optuna.trial import TrialState
@@ -249,12 +252,32 @@ def finite_attrs(values: Mapping[str, float]) -> dict[str, float]:
     return {k: float(v) for k, v in values.items() if math.isfinite(float(v))}
 
 
-def upload(study: optuna.Study, target: optuna.Trial | optuna.Study, path: Path) -> str:
-    """Upload ``path`` as an artifact of ``target`` (a trial or the study); its file name
-    is how it is found again (:func:`artifact_id`)."""
-    return upload_artifact(
-        artifact_store=artifact_store(study), file_path=str(path), study_or_trial=target
+def upload(study: optuna.Study, target: optuna.Trial | optuna.Study, path: Path, order: int) -> str:
+    """Upload ``path`` as an artifact of ``target`` (a trial or the study).
+
+    Optuna's ``upload_artifact`` names an artifact by a random UUID, and optuna-dashboard
+    lists a trial's artifacts in the order its storage returns their attributes (SQLite:
+    by key, so by that UUID). The id here starts with ``order``, so that the listing —
+    and the dashboard's side-by-side comparison, which picks artifacts by position — is
+    the upload order on every storage. The metadata is Optuna's own (``ArtifactMeta``
+    under ``artifacts:<id>``), so Optuna and the dashboard read it as theirs.
+    """
+    artifact = f"{order:02d}-{uuid.uuid4()}"
+    mimetype, encoding = mimetypes.guess_type(path.name)
+    meta = ArtifactMeta(
+        artifact_id=artifact,
+        filename=path.name,
+        mimetype=mimetype or "application/octet-stream",
+        encoding=encoding,
     )
+    with path.open("rb") as f:
+        artifact_store(study).write(artifact, f)
+    key, value = ARTIFACTS_ATTR_PREFIX + artifact, json.dumps(dataclasses.asdict(meta))
+    if isinstance(target, optuna.Trial):
+        target.storage.set_trial_system_attr(target._trial_id, key, value)
+    else:
+        study._storage.set_study_system_attr(study._study_id, key, value)
+    return artifact
 
 
 def artifact_id(system_attrs: Mapping[str, Any], filename: str) -> str | None:

@@ -17,6 +17,7 @@ import dataclasses
 import logging
 import math
 import os
+import resource
 import signal
 import socket
 import subprocess
@@ -60,6 +61,11 @@ HEAD_STABILITY_CAVEAT = (
     "head at constant velocity): normalising by its value alone divides by the floor, not "
     "by a walk's value"
 )
+
+
+def peak_rss_mib() -> float:
+    """This process's peak resident memory [MiB] (Linux reports KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def worker_id() -> str:
@@ -148,7 +154,7 @@ def ensure_references(study: optuna.Study, context: StudyContext) -> dict[str, f
                     "normalisation or a finer mesh"
                 )
             path = save_solution(solution, Path(tmp) / f"reference-{label}.npz")
-            artifact = storage.upload(study, study, path)
+            artifact = storage.upload(study, study, path, len(records))
             references[label] = dict(solution.criteria)
             records.append(
                 {
@@ -215,8 +221,8 @@ def save_artifacts(
             plot_evaluation(solution.cycle, context.normative, outcome.metrics, figure)
         else:
             plot_solution(solution, figure)
-        storage.upload(study, trial, figure)
-        storage.upload(study, trial, save_solution(solution, Path(tmp) / storage.SOLUTION_FILE))
+        storage.upload(study, trial, figure, 0)
+        storage.upload(study, trial, save_solution(solution, Path(tmp) / storage.SOLUTION_FILE), 1)
 
 
 def budget_rank(study: optuna.Study, trial: optuna.Trial) -> int:
@@ -252,6 +258,9 @@ def make_objective(
         outcome = run_trial(context, normalised, start)
         for key, value in trial_attrs(outcome).items():
             trial.set_user_attr(key, value)
+        # Peak resident memory of this worker so far: flat over a study when nothing
+        # accumulates per trial.
+        trial.set_user_attr("worker/peak_rss_mib", peak_rss_mib())
         storage.set_trial_system_attr(trial, storage.NLP_ATTR, context.nlp)
         storage.set_trial_system_attr(trial, "gaittune:failure", outcome.failure.name)
         storage.set_trial_system_attr(trial, "gaittune:status", outcome.status)

@@ -10,16 +10,18 @@ $(BIN)/python:
 	$(BIN)/pip install --upgrade pip
 
 install: $(BIN)/python
-	$(BIN)/pip install -e '.[opensim]'
+	$(BIN)/pip install -e .
 
 install-test: $(BIN)/python
 	$(BIN)/pip install -e '.[test,opensim]'
 
-# The main job on the embedded default. Until the tuner exists: the model proof (the
-# project's model against OpenSim's own numbers), then one predictive solve.
+# The main job on the embedded default (SQLite): a small real study with two workers,
+# then its report. Run again, it resumes the same study (nothing is solved twice).
+DEMO_STORAGE := sqlite:///out/demo/demo.db
 demo: install
-	$(BIN)/gaittune check model --states 100
-	$(BIN)/gaittune solve --weights muscle_activity=1 --mesh 25 --out out/demo
+	$(BIN)/gaittune tune studies/demo.yaml --workers 2 --storage $(DEMO_STORAGE)
+	$(BIN)/gaittune report --storage $(DEMO_STORAGE) --study demo --out out/demo/report
+	@echo "report in out/demo/report; dashboard: $(BIN)/gaittune dashboard --storage $(DEMO_STORAGE)"
 
 lint: install-test
 	$(BIN)/ruff check solver tuner api studies tests

@@ -18,7 +18,6 @@ warm from the study's best solution, so that a user knows what "these weights" g
 from __future__ import annotations
 
 import csv
-import dataclasses
 import json
 import math
 from pathlib import Path
@@ -189,9 +188,16 @@ def write_report(study: optuna.Study, out: Path, resolve: int = 3) -> list[Path]
                 written.append(
                     _figure_of(ovm.plot_param_importances(study), out / "importances.png")
                 )
-    rows = resolve_rows(study, dataclasses.replace(context), resolve)
+    rows = resolve_rows(study, context, resolve)
     if rows:
         written.append(_write_csv(out / "resolve.csv", rows))
+        spread = {}
+        for row in rows:
+            spread.setdefault(row["trial"], [row["stored_value"]]).append(row["r2_overall"])
+        summary["resolve_r2_spread"] = {
+            str(n): max(v) - min(v) for n, v in spread.items() if all(map(math.isfinite, v))
+        }
+        (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
     return written
 
 

@@ -38,23 +38,8 @@ def load_study(url: str, name: str | None) -> optuna.Study:
     return storage.load_named_study(storage.open_storage(url), url, name)
 
 
-def walks(study: optuna.Study) -> list[FrozenTrial]:
-    """Completed trials that are scored walks."""
-    return [
-        t
-        for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-        if t.user_attrs.get("failure_class") == FailureClass.WALKS.value
-    ]
-
-
-def ranked(study: optuna.Study) -> list[FrozenTrial]:
-    """Scored walks, best first (by the first objective)."""
-    maximise = study.directions[0] == optuna.study.StudyDirection.MAXIMIZE
-    return sorted(walks(study), key=lambda t: float(t.values[0]), reverse=maximise)
-
-
 def weights_of(trial: FrozenTrial) -> dict[str, float]:
-    return storage._prefixed(trial.user_attrs, "weight/")
+    return storage.prefixed(trial.user_attrs, "weight/")
 
 
 def _context(study: optuna.Study) -> StudyContext:
@@ -69,7 +54,7 @@ def _context(study: optuna.Study) -> StudyContext:
 
 def resolve_rows(study: optuna.Study, context: StudyContext, n: int) -> list[dict[str, Any]]:
     """The best ``n`` weight vectors solved cold and warm from the best trial's gait."""
-    best = ranked(study)
+    best = storage.ranked_walks(study)
     if not best or n <= 0:
         return []
     artifact = storage.artifact_id(best[0].system_attrs, storage.SOLUTION_FILE)
@@ -128,12 +113,12 @@ def write_report(study: optuna.Study, out: Path, resolve: int = 3) -> list[Path]
     context = _context(study)
     definition = context.definition
     written: list[Path] = []
-    best = ranked(study)
+    best = storage.ranked_walks(study)
     complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
     by_class = {f.name: 0 for f in FailureClass}
     for t in complete:
         by_class[FailureClass(int(t.user_attrs.get("failure_class", 0))).name] += 1
-    front = study.best_trials if len(study.directions) > 1 and best else best[:1]
+    front = storage.best_walks(study)
     summary = {
         "study": study.study_name,
         "definition": definition.model_dump(mode="json"),
@@ -191,7 +176,7 @@ def write_report(study: optuna.Study, out: Path, resolve: int = 3) -> list[Path]
     rows = resolve_rows(study, context, resolve)
     if rows:
         written.append(_write_csv(out / "resolve.csv", rows))
-        spread = {}
+        spread: dict[int, list[float]] = {}
         for row in rows:
             spread.setdefault(row["trial"], [row["stored_value"]]).append(row["r2_overall"])
         summary["resolve_r2_spread"] = {

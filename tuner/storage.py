@@ -35,7 +35,7 @@ from optuna.artifacts import FileSystemArtifactStore, download_artifact
 from optuna.artifacts._upload import ARTIFACTS_ATTR_PREFIX, ArtifactMeta
 from optuna.storages import BaseStorage, RDBStorage, RetryHeartbeatStaleTrialCallback
 from optuna.storages.journal import JournalFileBackend, JournalStorage
-from optuna.trial import TrialState
+from optuna.trial import FrozenTrial, TrialState
 
 from solver.guess import objective_under
 from solver.solution import GaitSolution, load_solution
@@ -316,7 +316,7 @@ class Candidate:
     artifact_id: str
 
 
-def _prefixed(attrs: Mapping[str, Any], prefix: str) -> dict[str, float]:
+def prefixed(attrs: Mapping[str, Any], prefix: str) -> dict[str, float]:
     return {k.removeprefix(prefix): float(v) for k, v in attrs.items() if k.startswith(prefix)}
 
 
@@ -339,8 +339,8 @@ def candidates(study: optuna.Study, nlp: str) -> list[Candidate]:
         artifact = artifact_id(t.system_attrs, SOLUTION_FILE)
         if artifact is None:
             continue
-        criteria = _prefixed(t.user_attrs, "criterion/")
-        weights = _prefixed(t.user_attrs, "solver_weight/")
+        criteria = prefixed(t.user_attrs, "criterion/")
+        weights = prefixed(t.user_attrs, "solver_weight/")
         if set(criteria) != set(CRITERIA):
             continue
         out.append(
@@ -359,3 +359,35 @@ def best_candidate(pool: list[Candidate], weights: Mapping[str, float]) -> Candi
     return min(
         pool, key=lambda c: objective_under(c.criteria, c.regularisation, c.weights, weights)
     )
+
+
+def ranked_walks(study: optuna.Study) -> list[FrozenTrial]:
+    """The completed trials that are scored walks, best first by the first objective
+    (penalised trials never rank, whatever their value)."""
+    from tuner.objective import FailureClass
+
+    walks = [
+        t
+        for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+        if t.user_attrs.get("failure_class") == FailureClass.WALKS.value
+    ]
+    maximise = study.directions[0] == optuna.study.StudyDirection.MAXIMIZE
+    return sorted(walks, key=lambda t: float(t.values[0]), reverse=maximise)
+
+
+def best_walks(study: optuna.Study) -> list[FrozenTrial]:
+    """The best scored walk, or a two-objective study's Pareto front among the walks."""
+    walks = ranked_walks(study)
+    if len(study.directions) == 1 or not walks:
+        return walks[:1]
+    signs = [1.0 if d == optuna.study.StudyDirection.MAXIMIZE else -1.0 for d in study.directions]
+
+    def dominated(t: FrozenTrial) -> bool:
+        mine = [s * v for s, v in zip(signs, t.values, strict=True)]
+        for other in walks:
+            theirs = [s * v for s, v in zip(signs, other.values, strict=True)]
+            if all(b >= a for a, b in zip(mine, theirs, strict=True)) and theirs != mine:
+                return True
+        return False
+
+    return [t for t in walks if not dominated(t)]

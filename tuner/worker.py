@@ -347,18 +347,12 @@ class WorkerSummary:
 
 def best_line(study: optuna.Study) -> str:
     """The best trial so far, in words."""
-    feasible = [
-        t
-        for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-        if t.user_attrs.get("failure_class") == FailureClass.WALKS.value
-    ]
-    if not feasible:
+    best = storage.best_walks(study)
+    if not best:
         return "no walk yet"
     if len(study.directions) > 1:
-        return f"{len(study.best_trials)} on the Pareto front"
-    sign = 1 if study.direction == optuna.study.StudyDirection.MAXIMIZE else -1
-    best = max(feasible, key=lambda t: sign * float(t.values[0]))
-    return f"best {best.values[0]:.4f} (trial {best.number})"
+        return f"{len(best)} on the Pareto front"
+    return f"best {best[0].values[0]:.4f} (trial {best[0].number})"
 
 
 def progress_line(
@@ -510,19 +504,16 @@ def summary_lines(study: optuna.Study) -> list[str]:
         f"study {study.study_name}: {c[TrialState.COMPLETE]} of {current_budget(study)} trials "
         "complete (" + ", ".join(f"{n} {f.description}" for f, n in by_class.items() if n) + ")"
     ]
-    walks = [t for t in complete if t.user_attrs.get("failure_class") == FailureClass.WALKS.value]
-    if walks:
-        best = study.best_trials if len(study.directions) > 1 else [study.best_trial]
-        for t in best[:5]:
-            weights = ", ".join(
-                f"{k}={t.user_attrs[f'weight/{k}']:.4g}"
-                for k in CRITERIA
-                if f"weight/{k}" in t.user_attrs
-            )
-            lines.append(
-                f"best trial {t.number}: {weights}: overall R² {t.user_attrs['r2/overall']:.3f}, "
-                f"RMSE {t.user_attrs['rmse_sd/overall']:.2f} SD"
-            )
+    for t in storage.best_walks(study)[:5]:
+        weights = ", ".join(
+            f"{k}={t.user_attrs[f'weight/{k}']:.4g}"
+            for k in CRITERIA
+            if f"weight/{k}" in t.user_attrs
+        )
+        lines.append(
+            f"best trial {t.number}: {weights}: overall R² {t.user_attrs['r2/overall']:.3f}, "
+            f"RMSE {t.user_attrs['rmse_sd/overall']:.2f} SD"
+        )
     return lines
 
 

@@ -11,6 +11,7 @@ import optuna
 import pytest
 
 from solver.criteria import CRITERIA, TYPICAL
+from solver.solution import STANDARD_GRAVITY, GaitCycle, GaitSolution
 from tuner import space
 from tuner.definition import (
     CRITERIA as DEFINITION_CRITERIA,
@@ -21,7 +22,14 @@ from tuner.definition import (
     load_definition,
     parse_definition,
 )
-from tuner.objective import PENALTY, FailureClass, objective_values
+from tuner.objective import (
+    PENALTY,
+    FailureClass,
+    build_context,
+    classify,
+    objective_values,
+    walk_problems,
+)
 from tuner.storage import Candidate, best_candidate, finite_attrs
 from tuner.worker import HEAD_STABILITY_CAVEAT, scales_from, worker_seed
 
@@ -209,3 +217,87 @@ def test_worker_seeds_differ_per_worker_and_restart() -> None:
     seeds = {worker_seed(d, i, n) for i in range(3) for n in (0, 5)}
     assert len(seeds) == 6
     assert worker_seed(parse_definition(BASE), 0, 0) is None
+
+
+def _stance_cycle(stance: float, speed_m_s: float = 1.2, mass: float = 60.0) -> GaitCycle:
+    """A full cycle whose feet carry the body in turn: each foot loaded over ``stance``
+    of the cycle (the left half a cycle later) by 1 / (2·stance) body weights, so that
+    the mean vertical force is one body weight whatever the stance."""
+    n = 201
+    time = np.linspace(0.0, 1.0, n)
+    phase = time[:-1]
+    weight = mass * STANDARD_GRAVITY
+
+    def foot(shift: float) -> np.ndarray:
+        on = ((phase - shift) % 1.0) < stance
+        fy = np.where(on, weight / (2 * stance), 0.0)
+        return np.column_stack([np.zeros(n), np.append(fy, fy[0])])
+
+    tx = speed_m_s * time
+    coords = np.column_stack([tx])
+    return GaitCycle(
+        time=time,
+        coordinates=coords,
+        coordinate_names=("pelvis_tx",),
+        speeds=np.full((n, 1), speed_m_s),
+        grf_right=foot(0.0),
+        grf_left=foot(0.5),
+        joint_moments=np.zeros((n, 1)),
+        excitations=np.zeros((n, 0)),
+        muscle_names=(),
+        body_mass_kg=mass,
+        speed_m_s=speed_m_s,
+    )
+
+
+def _solution(
+    cycle: GaitCycle, success: bool = True, status: str = "Solve_Succeeded"
+) -> GaitSolution:
+    n = len(cycle.time)
+    return GaitSolution(
+        cycle=cycle,
+        activations=np.zeros((n, 0)),
+        actuator_torques=np.zeros((n, 0)),
+        actuator_names=(),
+        success=success,
+        status=status,
+        iterations=10,
+        wall_time_s=0.1,
+        objective=1.0,
+        criteria=dict.fromkeys(CRITERIA, 1.0),
+        weights=dict.fromkeys(CRITERIA, 1.0),
+        regularisation=0.0,
+        stride_length_m=cycle.speed_m_s,
+        stride_duration_s=1.0,
+        config={},
+        variables=np.zeros(0),
+        lam_x=np.zeros(0),
+        lam_g=np.zeros(0),
+    )
+
+
+def test_walk_checks_name_what_is_not_a_walk() -> None:
+    # 60 % stance: 10 % double support twice, no flight, one body weight carried.
+    assert walk_problems(_solution(_stance_cycle(0.6)), 1.2) == ()
+    # 40 % stance: both feet off the ground for 10 % twice (a run, not a walk).
+    problems = walk_problems(_solution(_stance_cycle(0.4)), 1.2)
+    assert len(problems) == 1 and problems[0].startswith("a flight phase: 0.00 BW")
+    # 95 % stance: hardly any swing.
+    problems = walk_problems(_solution(_stance_cycle(0.95)), 1.2)
+    assert [p.split(":")[0] for p in problems] == ["no alternating stance"] * 2
+    problems = walk_problems(_solution(_stance_cycle(0.6, speed_m_s=1.0)), 1.2)
+    assert problems == ("speed 1.000 m/s off its target 1.200 m/s",)
+    # A free speed has no target.
+    assert walk_problems(_solution(_stance_cycle(0.6, speed_m_s=1.0)), None) == ()
+
+
+def test_unconverged_solves_are_classified_by_their_status() -> None:
+    context = build_context(parse_definition(BASE), {"cot": 1.0, "impact": 1.0})
+    over = _solution(_stance_cycle(0.6), False, "Maximum_WallTime_Exceeded")
+    failed = _solution(_stance_cycle(0.6), False, "Restoration_Failed")
+    flight = _solution(_stance_cycle(0.4))
+    assert classify(over, context)[0] is FailureClass.OVER_BUDGET
+    assert classify(failed, context)[0] is FailureClass.SOLVER_FAILED
+    failure, reasons, metrics = classify(flight, context)
+    assert failure is FailureClass.NOT_A_WALK and metrics is None
+    assert reasons[0].startswith("a flight phase")

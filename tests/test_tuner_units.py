@@ -3,7 +3,10 @@ warm-start ranking, budgets."""
 
 from __future__ import annotations
 
+import importlib.util
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +15,7 @@ import pytest
 
 from solver.criteria import CRITERIA, TYPICAL
 from solver.solution import STANDARD_GRAVITY, GaitCycle, GaitSolution
-from tuner import space
+from tuner import space, storage
 from tuner.definition import (
     CRITERIA as DEFINITION_CRITERIA,
 )
@@ -31,7 +34,7 @@ from tuner.objective import (
     walk_problems,
 )
 from tuner.storage import Candidate, best_candidate, finite_attrs
-from tuner.worker import HEAD_STABILITY_CAVEAT, scales_from, worker_seed
+from tuner.worker import HEAD_STABILITY_CAVEAT, make_sampler, scales_from, worker_seed
 
 MINIMAL = """\
 name: smoke
@@ -301,3 +304,38 @@ def test_unconverged_solves_are_classified_by_their_status() -> None:
     failure, reasons, metrics = classify(flight, context)
     assert failure is FailureClass.NOT_A_WALK and metrics is None
     assert reasons[0].startswith("a flight phase")
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "tuner.cli", *args], cwd=cwd, capture_output=True, text=True
+    )
+
+
+def test_bad_command_line_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    study = tmp_path / "s.yaml"
+    study.write_text(MINIMAL)
+    backend = storage.open_storage(url)
+    storage.create_or_resume(backend, load_definition(study), tmp_path / "artifacts")
+    changed = tmp_path / "changed.yaml"
+    changed.write_text(MINIMAL.replace("mesh: 15", "mesh: 20").replace("seed: 7", "seed: 8"))
+    cases = [
+        (("tune", str(tmp_path / "missing.yaml")), "cannot read the study file"),
+        (("tune", str(changed), "--storage", url), "(mesh, seed differ)"),
+        (("tune", str(study), "--workers", "-1", "--storage", url), "--workers must be ≥ 0"),
+        (("worker", "--storage", url, "--study", "nope"), "--study 'nope': no such study"),
+        (("report", "--storage", "nosuchdb://x"), "Optuna cannot open it"),
+        (("report", "--storage", str(tmp_path)), "a folder, not a journal file"),
+    ]
+    for args, message in cases:
+        run = _cli(*args, cwd=tmp_path)
+        assert run.returncode == 2, (args, run.stderr)
+        assert run.stderr.startswith("gaittune: error: ") and message in run.stderr, run.stderr
+        assert "Traceback" not in run.stderr
+
+
+@pytest.mark.skipif(importlib.util.find_spec("torch") is not None, reason="PyTorch is installed")
+def test_the_gp_sampler_without_pytorch_says_how_to_get_it() -> None:
+    with pytest.raises(ValueError, match=r"sampler gp needs PyTorch: pip install 'gaittune\[gp\]'"):
+        make_sampler(parse_definition({**BASE, "sampler": "gp"}), None)

@@ -110,7 +110,7 @@ def open_storage(
         # SQLAlchemy's connection errors carry the server's own reason.
         if type(exc).__module__.startswith("sqlalchemy"):
             raise ValueError(
-                f"--storage {url}: cannot connect ({exc.__class__.__name__}: "
+                f"--storage {url}: Optuna cannot open it ({exc.__class__.__name__}: "
                 f"{str(exc).splitlines()[0]})"
             ) from None
         raise

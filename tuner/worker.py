@@ -14,6 +14,7 @@ attribute ``gaittune:surplus``), so the study completes exactly its budget.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import math
 import os
@@ -394,9 +395,15 @@ def run_worker(
     worker_index: int = 0,
     heartbeat_interval_s: int = storage.HEARTBEAT_INTERVAL_S,
     grace_period_s: int = storage.GRACE_PERIOD_S,
-    echo: Callable[[str], None] = print,
+    echo: Callable[[str], None] | None = None,
 ) -> WorkerSummary:
-    """Work a study until its budget of completed trials is met (across all workers)."""
+    """Work a study until its budget of completed trials is met (across all workers).
+
+    ``echo`` receives a progress line per finished trial (default: printed at once, so
+    that a log file follows the study as it runs).
+    """
+    if echo is None:
+        echo = functools.partial(print, flush=True)
     backend = storage.open_storage(
         storage_url, heartbeat_interval_s=heartbeat_interval_s, grace_period_s=grace_period_s
     )
@@ -530,6 +537,8 @@ def cli_tune(args: Any) -> int:
         definition = with_trials(definition, args.trials)
     if args.workers < 0:
         raise ValueError(f"--workers must be ≥ 0, got {args.workers}")
+    # A sampler that cannot run here (gp without PyTorch) fails before the study exists.
+    make_sampler(definition, None)
     url = args.storage
     artifacts = Path(args.artifacts) if args.artifacts else storage.default_artifact_dir(url)
     backend = storage.open_storage(url, **_storage_args(args))

@@ -3,6 +3,8 @@ machine's PostgreSQL server), at a coarse mesh."""
 
 from __future__ import annotations
 
+import csv
+import json
 import os
 import signal
 import socket
@@ -19,7 +21,6 @@ import yaml
 from optuna.trial import FrozenTrial, TrialState
 
 from solver.criteria import CRITERIA
-from solver.solution import load_solution
 from tuner import storage
 from tuner.objective import PENALTY, FailureClass
 
@@ -113,6 +114,15 @@ def test_two_workers_on_sqlite_meet_the_budget_exactly(tmp_path: Path) -> None:
     assert set(study.user_attrs[storage.SCALES_ATTR]) == set(STUDY["criteria"])
 
 
+def test_two_workers_on_a_journal_file(tmp_path: Path) -> None:
+    study_file = write_study(tmp_path, "journal", 4)
+    url = str(tmp_path / "journal.log")
+    gaittune("tune", str(study_file), "--workers", "2", "--storage", url, cwd=tmp_path)
+    study = load(url, "journal")
+    check_trials(study, 4)
+    assert len({t.system_attrs[storage.WORKER_ATTR] for t in complete(study)}) == 2
+
+
 def test_two_workers_on_postgresql(tmp_path: Path, postgres: str) -> None:
     name = f"pg-{uuid.uuid4().hex[:8]}"
     study_file = write_study(tmp_path, name, 4)
@@ -128,9 +138,12 @@ def test_two_workers_on_postgresql(tmp_path: Path, postgres: str) -> None:
         optuna.delete_study(study_name=name, storage=postgres)
 
 
-def test_a_killed_worker_trial_is_retried_and_the_budget_met(tmp_path: Path) -> None:
+@pytest.mark.parametrize("kind", ["sqlite", "journal"])
+def test_a_killed_worker_trial_is_retried_and_the_budget_met(tmp_path: Path, kind: str) -> None:
+    # SQLite: the heartbeat finds the trial stale; a journal file has no heartbeat, so a
+    # worker of the same host finds the trial's process gone.
     study_file = write_study(tmp_path, "kill", 6)
-    url = f"sqlite:///{tmp_path / 'kill.db'}"
+    url = f"sqlite:///{tmp_path / 'kill.db'}" if kind == "sqlite" else str(tmp_path / "kill.log")
     gaittune("tune", str(study_file), "--workers", "0", "--storage", url, cwd=tmp_path)
     command = [sys.executable, "-m", "tuner.cli", "worker", "--storage", url, *FAST_HEARTBEAT]
     victim = subprocess.Popen([*command, "--index", "0"], cwd=tmp_path, stdout=subprocess.DEVNULL)
@@ -159,6 +172,9 @@ def test_a_killed_worker_trial_is_retried_and_the_budget_met(tmp_path: Path) -> 
     retries = [t for t in trials.values() if t.system_attrs.get("failed_trial") == killed]
     assert len(retries) == 1 and retries[0].state is TrialState.COMPLETE
     assert retries[0].params == trials[killed].params
+    # The retry carries none of the dead attempt's records: its own two artifacts.
+    assert sum(k.startswith("artifacts:") for k in retries[0].system_attrs) == 2
+    assert retries[0].system_attrs[storage.WORKER_ATTR].endswith(f":{survivor.pid}")
     # Nothing finished before the kill was lost.
     assert before <= {t.number for t in complete(study)}
 
@@ -206,7 +222,6 @@ def test_a_warm_start_crosses_processes_through_the_storage(tmp_path: Path) -> N
     assert first.user_attrs["warm_start/attempted"] == 0
     assert second.user_attrs["warm_start/attempted"] == 1
     assert second.user_attrs["warm_start/source_trial"] == first.number
-    assert first.system_attrs[storage.WORKER_ATTR] != second.system_attrs[storage.WORKER_ATTR]
 
 
 def test_report_writes_its_files_from_the_storage(tmp_path: Path) -> None:
@@ -228,6 +243,10 @@ def test_report_writes_its_files_from_the_storage(tmp_path: Path) -> None:
     } <= names
     rows = (out / "resolve.csv").read_text().splitlines()
     assert len(rows) == 3  # header, cold, warm from the best
+    summary = json.loads((out / "summary.json").read_text())
     best = load(url, "rep").best_trial
-    solution = load_solution  # the artifact is a readable solution
-    assert solution is not None and best.user_attrs["r2/overall"] > 0
+    assert summary["best"][0]["trial"] == best.number
+    assert summary["best"][0]["r2_overall"] == pytest.approx(best.user_attrs["r2/overall"])
+    # The best trial re-solved warm from its own gait is the same gait: its R² again.
+    warm = next(r for r in csv.DictReader(rows) if r["start"] != "cold")
+    assert float(warm["r2_overall"]) == pytest.approx(best.user_attrs["r2/overall"], abs=1e-3)

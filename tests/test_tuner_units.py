@@ -20,8 +20,8 @@ from tuner.definition import (
     CRITERIA as DEFINITION_CRITERIA,
 )
 from tuner.definition import (
+    HEAD_STABILITY_CAVEAT,
     DefinitionError,
-    StudyDefinition,
     load_definition,
     parse_definition,
 )
@@ -34,7 +34,7 @@ from tuner.objective import (
     walk_problems,
 )
 from tuner.storage import Candidate, best_candidate, finite_attrs
-from tuner.worker import HEAD_STABILITY_CAVEAT, make_sampler, scales_from, worker_seed
+from tuner.worker import make_sampler, scales_from, worker_seed
 
 MINIMAL = """\
 name: smoke
@@ -104,6 +104,14 @@ BASE = {"name": "s", "criteria": ["cot", "impact"]}
         ({"sampler": "nsga2"}, "sampler: nsga2 needs objective 'both'"),
         ({"criteria": ["cot", "tracking"]}, "tracking_normative: the tracking criterion"),
         ({"reference_weights": {"cot": 0}}, "reference_weights:"),
+        ({"criteria": ["cot"]}, "criteria: a study needs two criteria or more"),
+        ({"sampler": "cmaes"}, "sampler: CMA-ES needs two search dimensions"),
+        ({"speed": True}, "speed: Value error, an imposed speed in m/s"),
+        ({"enqueue": [{"impact": 1e3}]}, "enqueue[0].impact: 1000.0 is outside its range"),
+        (
+            {"reference_weights": {"tracking": 1.0}},
+            "reference_weights: tracking needs tracking_normative",
+        ),
         ({"colour": "red"}, "colour: Extra inputs are not permitted"),
     ],
 )
@@ -128,16 +136,13 @@ def test_unreadable_and_malformed_files_are_named(tmp_path: Path) -> None:
         load_definition(bad)
 
 
-def _trial(definition: StudyDefinition, params: dict[str, float]) -> optuna.trial.FixedTrial:
-    return optuna.trial.FixedTrial(params)
-
-
 def test_fixed_parametrisation_samples_one_dimension_fewer() -> None:
     d = parse_definition({"name": "s", "criteria": ["cot", "impact", "head_stability"]})
     dists = space.distributions(d)
     assert list(dists) == ["impact", "head_stability"]
     assert all(getattr(x, "log", False) for x in dists.values())
-    w = space.suggest(_trial(d, {"impact": 0.5, "head_stability": 3.0}), d)  # type: ignore[arg-type]
+    fixed = optuna.trial.FixedTrial({"impact": 0.5, "head_stability": 3.0})
+    w = space.suggest(fixed, d)  # type: ignore[arg-type]
     assert w == {"cot": 1.0, "impact": 0.5, "head_stability": 3.0}
     assert space.params_from_weights(d, w) == {"impact": 0.5, "head_stability": 3.0}
 
@@ -146,7 +151,7 @@ def test_simplex_round_trip_and_uniformity() -> None:
     d = parse_definition(
         {"name": "s", "criteria": ["cot", "impact", "head_stability"], "parametrisation": "simplex"}
     )
-    assert list(space.distributions(d)) == ["cot", "impact"]
+    assert list(space.distributions(d)) == ["stick/cot", "stick/impact"]
     weights = {"cot": 2.0, "impact": 1.0, "head_stability": 1.0}
     params = space.params_from_weights(d, weights)
     back = space.weights_from_params(d, params)
@@ -156,7 +161,7 @@ def test_simplex_round_trip_and_uniformity() -> None:
     rng = np.random.default_rng(0)
     samples = np.array(
         [
-            list(space.weights_from_params(d, {"cot": u, "impact": v}).values())
+            list(space.weights_from_params(d, {"stick/cot": u, "stick/impact": v}).values())
             for u, v in rng.uniform(size=(20000, 2))
         ]
     )
@@ -326,16 +331,29 @@ def test_bad_command_line_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
         (("tune", str(study), "--workers", "-1", "--storage", url), "--workers must be ≥ 0"),
         (("worker", "--storage", url, "--study", "nope"), "--study 'nope': no such study"),
         (("report", "--storage", "nosuchdb://x"), "Optuna cannot open it"),
-        (("report", "--storage", str(tmp_path)), "a folder, not a journal file"),
+        (("report", "--storage", str(tmp_path)), "a folder, not a storage file"),
+        (("report", "--storage", "sqlite:/s.db"), "a URL needs '://'"),
+        (("report", "--storage", f"sqlite:///{tmp_path / 'typo.db'}"), "no such file"),
+        (("dashboard", "--storage", str(tmp_path / "typo.log")), "no such file"),
     ]
     for args, message in cases:
         run = _cli(*args, cwd=tmp_path)
         assert run.returncode == 2, (args, run.stderr)
         assert run.stderr.startswith("gaittune: error: ") and message in run.stderr, run.stderr
         assert "Traceback" not in run.stderr
+    assert not (tmp_path / "typo.db").exists() and not (tmp_path / "typo.log").exists()
 
 
 @pytest.mark.skipif(importlib.util.find_spec("torch") is not None, reason="PyTorch is installed")
 def test_the_gp_sampler_without_pytorch_says_how_to_get_it() -> None:
     with pytest.raises(ValueError, match=r"sampler gp needs PyTorch: pip install 'gaittune\[gp\]'"):
         make_sampler(parse_definition({**BASE, "sampler": "gp"}), None)
+
+
+def test_the_command_line_defaults_are_the_tuners() -> None:
+    from tuner import cli, worker
+
+    assert cli.DEFAULT_STORAGE == storage.DEFAULT_STORAGE
+    assert cli.HEARTBEAT_INTERVAL_S == storage.HEARTBEAT_INTERVAL_S
+    assert cli.GRACE_PERIOD_S == storage.GRACE_PERIOD_S
+    assert cli.STORAGE_ENV == worker.STORAGE_ENV

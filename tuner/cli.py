@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from collections.abc import Callable, Sequence
 
@@ -67,25 +68,34 @@ def _run_dashboard(args: argparse.Namespace) -> int:
     return cli_dashboard(args)
 
 
-# Kept here, not imported from tuner.storage, so that `gaittune --help` stays instant.
+# Kept here, not imported from tuner.storage, so that `gaittune --help` stays instant (a
+# test keeps them equal to tuner.storage's).
 DEFAULT_STORAGE = "sqlite:///gaittune.db"
+HEARTBEAT_INTERVAL_S = 10
+GRACE_PERIOD_S = 60
+STORAGE_ENV = "GAITTUNE_STORAGE"
 
 
 def _storage_options(parser: argparse.ArgumentParser, *, heartbeat: bool = True) -> None:
     parser.add_argument(
         "--storage",
-        default=DEFAULT_STORAGE,
-        help=f"sqlite:///FILE.db, postgresql://…, or a journal FILE (default {DEFAULT_STORAGE})",
+        default=os.environ.get(STORAGE_ENV, DEFAULT_STORAGE),
+        help="sqlite:///FILE.db, postgresql://…, or a journal FILE "
+        f"(default ${STORAGE_ENV}, else {DEFAULT_STORAGE})",
     )
     if heartbeat:
         parser.add_argument(
-            "--heartbeat-interval", type=int, default=10, help="seconds between heartbeats"
+            "--heartbeat-interval",
+            type=int,
+            default=HEARTBEAT_INTERVAL_S,
+            help=f"seconds between heartbeats (default {HEARTBEAT_INTERVAL_S})",
         )
         parser.add_argument(
             "--grace-period",
             type=int,
-            default=60,
-            help="seconds without a heartbeat before a trial is stale and retried",
+            default=GRACE_PERIOD_S,
+            help="seconds without a heartbeat before a trial is stale and retried "
+            f"(default {GRACE_PERIOD_S})",
         )
 
 
@@ -182,7 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     work = commands.add_parser("worker", help="join a study's workers (any terminal or machine)")
     work.add_argument("--study", default=None, help="study name (default: the only one)")
-    work.add_argument("--index", type=int, default=0, help=argparse.SUPPRESS)
+    work.add_argument("--index", type=int, default=None, help=argparse.SUPPRESS)
     _storage_options(work)
     work.set_defaults(run=_run_worker)
 

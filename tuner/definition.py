@@ -45,12 +45,14 @@ CRITERIA: tuple[str, ...] = (
     "knee_ligament",
     "tracking",
 )
-OBJECTIVES = ("r2", "rmse", "both")
-SAMPLERS = ("tpe", "cmaes", "gp", "nsga2", "random", "grid")
 #: Samplers that search one objective only, and those that need two.
 SINGLE_OBJECTIVE_SAMPLERS = ("cmaes", "gp")
 MULTI_OBJECTIVE_SAMPLERS = ("nsga2",)
-NORMALISATIONS = ("reference", "alone", "none")
+HEAD_STABILITY_CAVEAT = (
+    "head_stability optimised alone sits on its smoothing floor 2ε/v (the pelvis glides the "
+    "head at constant velocity): normalising by its value alone divides by the floor, not "
+    "by a walk's value"
+)
 #: Weights of the reference walk that normalises every criterion by default: cost of
 #: transport alone, the criterion that leads the gaits closest to normal walking.
 DEFAULT_REFERENCE_WEIGHTS = {"cot": 1.0}
@@ -95,8 +97,9 @@ class Budget(BaseModel):
 
     Attributes
     ----------
-    iterations : IPOPT iterations of a cold solve (and of its retry).
-    wall_time_s : wall time of each IPOPT run [s]; ``None`` for no limit.
+    iterations : IPOPT iterations of a cold solve (and again of its retry).
+    wall_time_s : wall time of the whole trial [s], warm and cold solves together (each
+        IPOPT run gets what is left); ``None`` for no limit.
     warm_iterations : iterations of a warm start before it is abandoned for a cold solve
         from the reference walk (a warm start that wanders costs more than a cold one:
         1 761 against 366 iterations in the inner benchmark's worst case).
@@ -157,6 +160,13 @@ class StudyDefinition(BaseModel):
     def _known_set(cls, value: str | None) -> str | None:
         if value is not None and value not in BUILTIN_SETS:
             raise ValueError(f"unknown normative set {value!r}; known: {', '.join(BUILTIN_SETS)}")
+        return value
+
+    @field_validator("speed", mode="before")
+    @classmethod
+    def _not_a_flag(cls, value: Any) -> Any:
+        if isinstance(value, bool):
+            raise ValueError("an imposed speed in m/s, 'free', or nothing (the set's speed)")
         return value
 
     @field_validator("speed")
@@ -230,9 +240,30 @@ class StudyDefinition(BaseModel):
                 "tracking_normative: the tracking criterion needs its target set named "
                 "(tracking the scoring set itself is circular; name it to do so anyway)"
             )
-        if self.parametrisation == "simplex" and len(self.criteria) < 2:
-            raise ValueError("parametrisation: a simplex needs two criteria or more")
+        if len(self.criteria) < 2:
+            raise ValueError(
+                "criteria: a study needs two criteria or more (one weight is fixed, or all "
+                "lie on a simplex: one criterion alone has nothing to search)"
+            )
+        if self.sampler == "cmaes" and len(space_dimensions(self)) < 2:
+            raise ValueError("sampler: CMA-ES needs two search dimensions or more (3 criteria)")
+        if "tracking" in self.reference_weights and self.tracking_normative is None:
+            raise ValueError("reference_weights: tracking needs tracking_normative")
+        if self.parametrisation == "fixed":
+            for i, point in enumerate(self.enqueue):
+                for key, w in point.items():
+                    r = self.range_of(key)
+                    if not r.low <= w <= r.high:
+                        raise ValueError(
+                            f"enqueue[{i}].{key}: {w} is outside its range [{r.low}, {r.high}]"
+                        )
         return self
+
+    def caveats(self) -> list[str]:
+        """What a user should know about this definition's normalisation."""
+        if self.normalisation == "alone" and "head_stability" in self.criteria:
+            return [HEAD_STABILITY_CAVEAT]
+        return []
 
     @property
     def fixed_criterion(self) -> str | None:
@@ -254,6 +285,13 @@ class StudyDefinition(BaseModel):
     def as_json(self) -> str:
         """The definition as canonical JSON (what the study stores)."""
         return json.dumps(self.model_dump(mode="json"), sort_keys=True)
+
+
+def space_dimensions(definition: StudyDefinition) -> tuple[str, ...]:
+    """The search dimensions: the searched criteria, or k − 1 shares of a simplex."""
+    if definition.parametrisation == "simplex":
+        return definition.criteria[:-1]
+    return definition.searched
 
 
 def _describe(error: ValidationError) -> str:

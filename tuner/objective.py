@@ -146,10 +146,11 @@ def directions(objective: str) -> list[str]:
 
 def objective_values(objective: str, metrics: Metrics | None) -> tuple[float, ...]:
     """The trial's values: overall R² and/or RMSE, or the penalty when ``metrics`` is None."""
+    keys = ("r2", "rmse") if objective == "both" else (objective,)
     if metrics is None:
-        return tuple(PENALTY[k] for k in (("r2", "rmse") if objective == "both" else (objective,)))
+        return tuple(PENALTY[k] for k in keys)
     by_key = {"r2": metrics.r2_overall, "rmse": metrics.rmse_sd_overall}
-    return tuple(by_key[k] for k in (("r2", "rmse") if objective == "both" else (objective,)))
+    return tuple(by_key[k] for k in keys)
 
 
 def nlp_key(config: ProblemConfig) -> str:
@@ -220,24 +221,33 @@ def build_context(definition: StudyDefinition, scales: Mapping[str, float]) -> S
     return StudyContext(definition, normative, tracking, speed, config, dict(scales))
 
 
-def _budget_config(context: StudyContext, *, warm: bool) -> ProblemConfig:
-    """IPOPT settings of a warm (capped, not retried) or cold (retried) solve; the same
+def _budget_config(
+    context: StudyContext, *, warm: bool, wall_time_left_s: float | None
+) -> ProblemConfig:
+    """IPOPT settings of a warm (capped at ``warm_iterations``, not retried) or cold
+    (``iterations``, retried) solve, within the wall time the trial has left; the same
     NLP, so no rebuild."""
     budget = context.definition.budget
     return dataclasses.replace(
         context.config,
         max_iterations=budget.warm_iterations if warm else budget.iterations,
         retry=not warm,
-        max_wall_time_s=budget.wall_time_s,
+        max_wall_time_s=wall_time_left_s,
     )
 
 
 def _solve(
-    context: StudyContext, weights: dict[str, float], guess: Guess, *, warm: bool
+    context: StudyContext,
+    weights: dict[str, float],
+    guess: Guess,
+    *,
+    warm: bool,
+    wall_time_left_s: float | None,
 ) -> GaitSolution:
-    problem = get_problem(_budget_config(context, warm=warm))
+    """One solve of the trial (warm or cold) with its budget's IPOPT settings."""
+    config = _budget_config(context, warm=warm, wall_time_left_s=wall_time_left_s)
     mean, weight = context.tracking_targets
-    return solve(problem, weights, guess, context.speed_m_s, mean, weight)
+    return solve(get_problem(config), weights, guess, context.speed_m_s, mean, weight)
 
 
 def walk_problems(solution: GaitSolution, target_speed_m_s: float | None) -> tuple[str, ...]:
@@ -302,9 +312,10 @@ def run_trial(
     """Solve and score one set of normalised weights (the trial contract).
 
     A warm start (with its IPOPT multipliers when it solved the same NLP) gets
-    ``budget.warm_iterations``; when it does not converge, the trial solves again cold
-    from the reference walk with ``budget.iterations`` and a retry. The outcome keeps the
-    kept solve's solution, and the iterations and seconds of all of them.
+    ``budget.warm_iterations``; when it does not converge (or returns a non-finite point),
+    the trial solves again cold from the reference walk with ``budget.iterations`` and a
+    retry. ``budget.wall_time_s`` bounds the whole trial: each solve gets what is left.
+    The outcome keeps the last solve's solution, and the iterations and seconds of all.
 
     Raises
     ------
@@ -312,46 +323,50 @@ def run_trial(
         Bad weights (unknown criteria, no normalising value) — bad input, not a result.
     """
     weights = solver_weights(normalised, context.scales)
+    wall_budget = context.definition.budget.wall_time_s
     t0 = time.perf_counter()
     iterations = 0
     solution: GaitSolution | None = None
+    non_finite: NonFiniteSolutionError | None = None
     warm_used = False
-    try:
-        if start is not None:
-            guess = guesses.from_solution(context.problem, start.solution)
-            solution = _solve(context, weights, guess, warm=True)
-            iterations += solution.iterations
-            warm_used = solution.success
-            if not solution.success:
-                log.info(
-                    "warm start from %s ended with %s after %d iterations; solving cold",
-                    "a reference solve"
-                    if start.source_trial is None
-                    else f"trial {start.source_trial}",
-                    solution.status,
-                    solution.iterations,
-                )
+
+    def attempt(guess: Guess, warm: bool) -> GaitSolution | None:
+        nonlocal iterations, non_finite
+        left = None if wall_budget is None else max(wall_budget - (time.perf_counter() - t0), 1e-3)
+        try:
+            result = _solve(context, weights, guess, warm=warm, wall_time_left_s=left)
+        except NonFiniteSolutionError as exc:
+            iterations += exc.iterations
+            non_finite = exc
+            return None
+        iterations += result.iterations
+        non_finite = None
+        return result
+
+    if start is not None:
+        solution = attempt(guesses.from_solution(context.problem, start.solution), True)
+        warm_used = solution is not None and solution.success
         if not warm_used:
-            solution = _solve(context, weights, context.cold_guess, warm=False)
-            iterations += solution.iterations
-    except NonFiniteSolutionError as exc:
-        return TrialOutcome(
-            weights=dict(normalised),
-            solver_weights=weights,
-            solution=None,
-            metrics=None,
-            failure=FailureClass.NON_FINITE,
-            reasons=(str(exc),),
-            values=objective_values(context.definition.objective, None),
-            iterations=iterations + exc.iterations,
-            wall_time_s=time.perf_counter() - t0,
-            warm_source=start.source_trial if start is not None else None,
-            warm_attempted=start is not None,
-            warm_used=False,
-            status=exc.status,
-        )
-    assert solution is not None
-    failure, reasons, metrics = classify(solution, context)
+            log.info(
+                "warm start from %s ended with %s; solving cold",
+                "a reference solve"
+                if start.source_trial is None
+                else f"trial {start.source_trial}",
+                "a non-finite point" if solution is None else solution.status,
+            )
+    over_time = wall_budget is not None and time.perf_counter() - t0 >= wall_budget
+    if not warm_used and not over_time:
+        solution = attempt(context.cold_guess, False)
+    failure: FailureClass
+    reasons: tuple[str, ...]
+    metrics: Metrics | None
+    if solution is None and non_finite is not None:
+        failure, reasons, metrics = FailureClass.NON_FINITE, (str(non_finite),), None
+        status = non_finite.status
+    else:
+        assert solution is not None
+        failure, reasons, metrics = classify(solution, context)
+        status = solution.status
     return TrialOutcome(
         weights=dict(normalised),
         solver_weights=weights,
@@ -365,5 +380,5 @@ def run_trial(
         warm_source=start.source_trial if start is not None else None,
         warm_attempted=start is not None,
         warm_used=warm_used,
-        status=solution.status,
+        status=status,
     )

@@ -28,14 +28,14 @@ from optuna.trial import FrozenTrial, TrialState
 
 from tuner import storage
 from tuner.evaluation import format_report, plot_evaluation
-from tuner.objective import FailureClass, StudyContext, WarmStart, build_context, run_trial
+from tuner.objective import StudyContext, WarmStart, build_context, run_trial
 
 RESOLVE_STARTS = ("cold", "warm from the best")
 
 
 def load_study(url: str, name: str | None) -> optuna.Study:
     """The study ``name`` of a storage (the only one when ``name`` is None)."""
-    return storage.load_named_study(storage.open_storage(url), url, name)
+    return storage.load_named_study(storage.open_storage(url, must_exist=True), url, name)
 
 
 def weights_of(trial: FrozenTrial) -> dict[str, float]:
@@ -68,7 +68,7 @@ def resolve_rows(study: optuna.Study, context: StudyContext, n: int) -> list[dic
                 {
                     "trial": t.number,
                     "start": label,
-                    "stored_value": float(t.values[0]),
+                    "stored_r2": float(t.user_attrs["r2/overall"]),
                     "class": outcome.failure.name,
                     "r2_overall": m.r2_overall if m else math.nan,
                     "rmse_sd_overall": m.rmse_sd_overall if m else math.nan,
@@ -115,15 +115,12 @@ def write_report(study: optuna.Study, out: Path, resolve: int = 3) -> list[Path]
     written: list[Path] = []
     best = storage.ranked_walks(study)
     complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-    by_class = {f.name: 0 for f in FailureClass}
-    for t in complete:
-        by_class[FailureClass(int(t.user_attrs.get("failure_class", 0))).name] += 1
     front = storage.best_walks(study)
     summary = {
         "study": study.study_name,
         "definition": definition.model_dump(mode="json"),
         "trials_complete": len(complete),
-        "trials_by_class": by_class,
+        "trials_by_class": storage.trials_by_class(study),
         "normalisation": context.scales,
         "normalisation_caveats": study.user_attrs.get("gaittune:normalisation_caveats", []),
         "best": [
@@ -161,7 +158,9 @@ def write_report(study: optuna.Study, out: Path, resolve: int = 3) -> list[Path]
         plot = (
             ovm.plot_pareto_front(study, target_names=list(study.metric_names or []))
             if len(study.directions) > 1
-            else ovm.plot_optimization_history(study)
+            else ovm.plot_optimization_history(
+                study, target_name=(study.metric_names or ["value"])[0]
+            )
         )
         written.append(_figure_of(plot, out / "history.png"))
         if len(best) >= 2:
@@ -178,7 +177,7 @@ def write_report(study: optuna.Study, out: Path, resolve: int = 3) -> list[Path]
         written.append(_write_csv(out / "resolve.csv", rows))
         spread: dict[int, list[float]] = {}
         for row in rows:
-            spread.setdefault(row["trial"], [row["stored_value"]]).append(row["r2_overall"])
+            spread.setdefault(row["trial"], [row["stored_r2"]]).append(row["r2_overall"])
         summary["resolve_r2_spread"] = {
             str(n): max(v) - min(v) for n, v in spread.items() if all(map(math.isfinite, v))
         }
@@ -200,12 +199,12 @@ def cli_dashboard(args: Any) -> int:
     from optuna.artifacts import FileSystemArtifactStore
     from optuna_dashboard import run_server
 
-    backend = storage.open_storage(args.storage)
+    backend = storage.open_storage(args.storage, must_exist=True)
     folder = args.artifacts
     if folder is None:
         folders = {
             str(s.user_attrs.get(storage.ARTIFACTS_ATTR))
-            for s in optuna.get_all_study_summaries(backend)
+            for s in optuna.get_all_study_summaries(backend, include_best_trial=False)
             if s.user_attrs.get(storage.ARTIFACTS_ATTR)
         }
         if len(folders) > 1:

@@ -6,9 +6,10 @@ Biomech, §2.3, fixed the first criterion at 1 and added the others relative to 
 
 - ``fixed``: one criterion keeps w̃ = 1, each other one's normalised weight is an Optuna
   parameter named after the criterion, over its range (log-uniform by default);
-- ``simplex``: the normalised weights sum to 1; k − 1 parameters, named after the first
-  k − 1 criteria, are stick-breaking fractions u ∈ (0, 1) that map uniform samples to a
-  uniform distribution on the simplex (Dirichlet(1, …, 1)).
+- ``simplex``: the normalised weights sum to 1; k − 1 parameters ``stick/<criterion>``
+  (the first k − 1 criteria) are stick-breaking fractions u ∈ (0, 1) that map uniform
+  samples to a uniform distribution on the simplex (Dirichlet(1, …, 1)); they are not
+  weights, so they do not carry the criteria's own names.
 
 A normalised weight w̃ᵢ reads as a relative importance; the solver's weight is
 wᵢ = w̃ᵢ / Jᵢ,ref (:func:`solver_weights`), with Jᵢ,ref the criterion's normalising value.
@@ -22,13 +23,16 @@ from collections.abc import Mapping
 import optuna
 from optuna.distributions import BaseDistribution, FloatDistribution
 
-from tuner.definition import StudyDefinition
+from tuner.definition import StudyDefinition, space_dimensions
+
+#: Prefix of a simplex's stick-breaking parameters.
+STICK = "stick/"
 
 
 def distributions(definition: StudyDefinition) -> dict[str, BaseDistribution]:
     """The Optuna parameter of each search dimension, by name."""
     if definition.parametrisation == "simplex":
-        return {k: FloatDistribution(0.0, 1.0) for k in definition.criteria[:-1]}
+        return {STICK + k: FloatDistribution(0.0, 1.0) for k in space_dimensions(definition)}
     out: dict[str, BaseDistribution] = {}
     for key in definition.searched:
         r = definition.range_of(key)
@@ -42,7 +46,7 @@ def _from_sticks(criteria: tuple[str, ...], sticks: Mapping[str, float]) -> dict
     k = len(criteria)
     left, out = 1.0, {}
     for i, key in enumerate(criteria[:-1]):
-        share = 1.0 - (1.0 - sticks[key]) ** (1.0 / (k - 1 - i))
+        share = 1.0 - (1.0 - sticks[STICK + key]) ** (1.0 / (k - 1 - i))
         out[key] = left * share
         left -= out[key]
     out[criteria[-1]] = left
@@ -56,7 +60,7 @@ def _to_sticks(criteria: tuple[str, ...], weights: Mapping[str, float]) -> dict[
     left, out = 1.0, {}
     for i, key in enumerate(criteria[:-1]):
         share = weights[key] / total / left
-        out[key] = 1.0 - (1.0 - share) ** (k - 1 - i)
+        out[STICK + key] = 1.0 - (1.0 - share) ** (k - 1 - i)
         left -= weights[key] / total
     return out
 
@@ -68,7 +72,6 @@ def weights_from_params(
     if definition.parametrisation == "simplex":
         return _from_sticks(definition.criteria, params)
     searched = {key: float(params[key]) for key in definition.searched}
-    # The fixed criterion is the one not searched.
     return {key: searched.get(key, 1.0) for key in definition.criteria}
 
 

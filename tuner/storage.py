@@ -11,6 +11,11 @@ On RDB storages workers beat a heartbeat; a trial whose worker died (SIGKILL, a 
 machine) goes stale after the grace period, is failed by the next worker that starts a
 trial, and is retried with the same parameters (``RetryHeartbeatStaleTrialCallback``).
 
+Three things here use Optuna's private names (checked against Optuna 5.1): an artifact's
+metadata class and key prefix (``optuna.artifacts._upload``), and the trial and study ids
+behind ``set_trial_system_attr`` / ``set_study_system_attr``, which Optuna 5 no longer
+exposes on ``Trial`` and ``Study``.
+
 Solutions and figures are Optuna artifacts in a file-system store whose folder is part
 of the study (user attribute :data:`ARTIFACTS_ATTR`, default beside the SQLite file):
 any trial can be plotted or warm-started from later, by any worker that sees the folder.
@@ -22,6 +27,7 @@ import dataclasses
 import json
 import math
 import mimetypes
+import re
 import tempfile
 import uuid
 import warnings
@@ -31,9 +37,11 @@ from pathlib import Path
 from typing import Any
 
 import optuna
+import sqlalchemy
+import sqlalchemy.exc
 from optuna.artifacts import FileSystemArtifactStore, download_artifact
 from optuna.artifacts._upload import ARTIFACTS_ATTR_PREFIX, ArtifactMeta
-from optuna.storages import BaseStorage, RDBStorage, RetryHeartbeatStaleTrialCallback
+from optuna.storages import BaseStorage, RDBStorage
 from optuna.storages.journal import JournalFileBackend, JournalStorage
 from optuna.trial import FrozenTrial, TrialState
 
@@ -41,7 +49,6 @@ from solver.guess import objective_under
 from solver.solution import GaitSolution, load_solution
 from tuner.definition import CRITERIA, DefinitionError, StudyDefinition, parse_definition
 
-DEFAULT_STORAGE = "sqlite:///gaittune.db"
 #: Seconds between heartbeats and before a silent trial is stale (Optuna's defaults
 #: are 60 and 120; a solve never blocks the heartbeat thread, so shorter is safe).
 HEARTBEAT_INTERVAL_S = 10
@@ -50,6 +57,7 @@ GRACE_PERIOD_S = 60
 SQLITE_BUSY_TIMEOUT_S = 300
 MAX_RETRIES = 3
 
+DEFAULT_STORAGE = "sqlite:///gaittune.db"
 DEFINITION_ATTR = "definition"
 ARTIFACTS_ATTR = "gaittune:artifacts"
 REFERENCES_ATTR = "gaittune:references"
@@ -63,7 +71,51 @@ SOLUTION_FILE = "solution.npz"
 
 
 def is_journal(url: str) -> bool:
+    """A journal file is named by its path; every other storage by a URL."""
     return "://" not in url
+
+
+def shown(url: str) -> str:
+    """``url`` with its password masked, for messages."""
+    if is_journal(url):
+        return url
+    try:
+        return sqlalchemy.engine.make_url(url).render_as_string(hide_password=True)
+    except sqlalchemy.exc.ArgumentError:
+        return url
+
+
+def _storage_file(url: str) -> Path | None:
+    """The file of a journal or SQLite storage (``None`` for a server or in memory)."""
+    if is_journal(url):
+        return Path(url)
+    if url.startswith("sqlite:///") and ":memory:" not in url:
+        return Path(url.removeprefix("sqlite:///"))
+    return None
+
+
+def retry_stale_trial(study: optuna.Study, trial: FrozenTrial) -> None:
+    """Queue a stale trial's weights again, up to :data:`MAX_RETRIES` times.
+
+    Optuna's ``RetryHeartbeatStaleTrialCallback`` copies the dead trial's user and system
+    attributes, so a trial that died after recording its metrics or artifacts would be
+    retried with them (and offered as a warm start). Only the parameters and the retry
+    history (``failed_trial``, ``retry_history``, the names Optuna's callback uses) go.
+    """
+    history = [*trial.system_attrs.get("retry_history", []), trial.number]
+    if len(history) > MAX_RETRIES:
+        return
+    study.add_trial(
+        optuna.trial.create_trial(
+            state=TrialState.WAITING,
+            params=trial.params,
+            distributions=trial.distributions,
+            system_attrs={
+                "failed_trial": trial.system_attrs.get("failed_trial", trial.number),
+                "retry_history": history,
+            },
+        )
+    )
 
 
 def open_storage(
@@ -71,49 +123,51 @@ def open_storage(
     *,
     heartbeat_interval_s: int = HEARTBEAT_INTERVAL_S,
     grace_period_s: int = GRACE_PERIOD_S,
+    must_exist: bool = False,
 ) -> BaseStorage:
     """The Optuna storage of ``url`` (see the module docstring).
+
+    ``must_exist``: a storage file that does not exist is an error (commands that only
+    read a study must not create an empty storage on a typo).
 
     Raises
     ------
     ValueError
         A URL Optuna cannot open (unknown scheme, unreachable server), named.
     """
+    if is_journal(url) and re.match(r"^[A-Za-z][A-Za-z0-9+.-]+:", url):
+        raise ValueError(f"--storage {url}: a URL needs '://' (e.g. sqlite:///study.db)")
+    file = _storage_file(url)
+    if file is not None:
+        if file.is_dir():
+            raise ValueError(f"--storage {url}: a folder, not a storage file")
+        if must_exist and not file.exists():
+            raise ValueError(f"--storage {url}: no such file")
+        file.parent.mkdir(parents=True, exist_ok=True)
     if is_journal(url):
-        path = Path(url)
-        if path.is_dir():
-            raise ValueError(f"--storage {url}: a folder, not a journal file")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        return JournalStorage(JournalFileBackend(str(path)))
-    engine: dict[str, Any] = {}
-    # Heartbeats and their retry callback are marked experimental; they are what this
-    # module relies on, by design.
-    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-    if url.startswith("sqlite:"):
-        engine["connect_args"] = {"timeout": SQLITE_BUSY_TIMEOUT_S}
-        file = url.removeprefix("sqlite:///")
-        if file and file != url and not file.startswith(":memory:"):
-            Path(file).parent.mkdir(parents=True, exist_ok=True)
-    else:
-        engine["pool_pre_ping"] = True
+        return JournalStorage(JournalFileBackend(url))
+    engine: dict[str, Any] = (
+        {"connect_args": {"timeout": SQLITE_BUSY_TIMEOUT_S}}
+        if url.startswith("sqlite:")
+        else {"pool_pre_ping": True}
+    )
     try:
-        return RDBStorage(
-            url,
-            engine_kwargs=engine,
-            heartbeat_interval=heartbeat_interval_s,
-            grace_period=grace_period_s,
-            heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRIES),
-        )
-    except (ImportError, ValueError) as exc:
-        raise ValueError(f"--storage {url}: Optuna cannot open it ({exc})") from None
-    except Exception as exc:
-        # SQLAlchemy's connection errors carry the server's own reason.
-        if type(exc).__module__.startswith("sqlalchemy"):
-            raise ValueError(
-                f"--storage {url}: Optuna cannot open it ({exc.__class__.__name__}: "
-                f"{str(exc).splitlines()[0]})"
-            ) from None
-        raise
+        with warnings.catch_warnings():
+            # Heartbeats are marked experimental; they are what this module relies on.
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return RDBStorage(
+                url,
+                engine_kwargs=engine,
+                heartbeat_interval=heartbeat_interval_s,
+                grace_period=grace_period_s,
+                heartbeat_stale_trial_callback=retry_stale_trial,
+            )
+    except (ImportError, ValueError, sqlalchemy.exc.SQLAlchemyError) as exc:
+        # SQLAlchemy's errors carry the driver's or the server's own reason.
+        reason = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
+        raise ValueError(
+            f"--storage {shown(url)}: Optuna cannot open it ({exc.__class__.__name__}: {reason})"
+        ) from None
 
 
 def load_named_study(backend: BaseStorage, url: str, name: str | None) -> optuna.Study:
@@ -124,27 +178,26 @@ def load_named_study(backend: BaseStorage, url: str, name: str | None) -> optuna
     ValueError
         No such study, or several and none named.
     """
-    names = [s.study_name for s in optuna.get_all_study_summaries(backend)]
+    names = optuna.get_all_study_names(backend)
     listed = ", ".join(names) or "none"
     if name is None:
         if len(names) != 1:
-            raise ValueError(f"--study: {url} holds {len(names)} studies ({listed}); name one")
+            raise ValueError(
+                f"--study: {shown(url)} holds {len(names)} studies ({listed}); name one"
+            )
         name = names[0]
     if name not in names:
-        raise ValueError(f"--study {name!r}: no such study in {url} (studies: {listed})")
+        raise ValueError(f"--study {name!r}: no such study in {shown(url)} (studies: {listed})")
     return optuna.load_study(study_name=name, storage=backend)
 
 
 def default_artifact_dir(url: str) -> Path:
     """Beside the storage file (``study.db`` → ``study-artifacts/``), else in the current
     folder (a server storage: give a folder every worker sees)."""
-    if is_journal(url):
-        path = Path(url)
-    elif url.startswith("sqlite:///") and ":memory:" not in url:
-        path = Path(url.removeprefix("sqlite:///"))
-    else:
+    file = _storage_file(url)
+    if file is None:
         return Path("gaittune-artifacts").resolve()
-    return path.with_name(path.stem + "-artifacts").resolve()
+    return file.with_name(file.stem + "-artifacts").resolve()
 
 
 def stored_definition(study: optuna.Study) -> StudyDefinition:
@@ -156,9 +209,21 @@ def stored_definition(study: optuna.Study) -> StudyDefinition:
 
 
 def artifact_store(study: optuna.Study) -> FileSystemArtifactStore:
-    """The study's artifact store (its folder is created if missing)."""
+    """The study's artifact store.
+
+    Raises
+    ------
+    ValueError
+        Its folder is missing on this machine (a worker elsewhere must see the folder the
+        study was created with, e.g. on a shared file system; it never makes a private one,
+        whose artifacts no other worker could read).
+    """
     folder = Path(str(study.user_attrs[ARTIFACTS_ATTR]))
-    folder.mkdir(parents=True, exist_ok=True)
+    if not folder.is_dir():
+        raise ValueError(
+            f"study {study.study_name!r} keeps its artifacts in {folder}, which this machine "
+            "does not have: mount the study's shared folder there"
+        )
     return FileSystemArtifactStore(folder)
 
 
@@ -181,6 +246,8 @@ def study_note(definition: StudyDefinition) -> str:
             f"`failure_class`: {classes}. A trial that is not a scored walk has the "
             "penalty value and a violated constraint.",
             "",
+            *[f"Caveat: {c}." for c in definition.caveats()],
+            "",
             "```json",
             json.dumps(definition.model_dump(mode="json"), indent=1, sort_keys=True),
             "```",
@@ -201,7 +268,10 @@ def create_or_resume(
     DefinitionError
         The study exists with another definition (the differing fields are named).
     """
+    import optuna_dashboard
+
     from tuner.objective import directions, objective_names
+    from tuner.space import params_from_weights
 
     try:
         study = optuna.load_study(study_name=definition.name, storage=storage)
@@ -217,6 +287,7 @@ def create_or_resume(
             )
         if old.trials != definition.trials:
             study.set_user_attr(DEFINITION_ATTR, definition.model_dump(mode="json"))
+            optuna_dashboard.save_note(study, study_note(definition))
         return study
     study = optuna.create_study(
         study_name=definition.name,
@@ -225,13 +296,12 @@ def create_or_resume(
         load_if_exists=True,
     )
     study.set_user_attr(DEFINITION_ATTR, definition.model_dump(mode="json"))
+    artifact_dir.mkdir(parents=True, exist_ok=True)
     study.set_user_attr(ARTIFACTS_ATTR, str(artifact_dir.resolve()))
-    study.set_metric_names(list(objective_names(definition.objective)))
-    import optuna_dashboard
-
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        study.set_metric_names(list(objective_names(definition.objective)))
     optuna_dashboard.save_note(study, study_note(definition))
-    from tuner.space import params_from_weights
-
     for point in definition.enqueue:
         study.enqueue_trial(params_from_weights(definition, point), skip_if_exists=True)
     return study
@@ -391,3 +461,18 @@ def best_walks(study: optuna.Study) -> list[FrozenTrial]:
         return False
 
     return [t for t in walks if not dominated(t)]
+
+
+def trials_by_class(study: optuna.Study) -> dict[str, int]:
+    """Completed trials per outcome class (by name, in the class order)."""
+    from tuner.objective import FailureClass
+
+    out = {f.name: 0 for f in FailureClass}
+    for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
+        out[FailureClass(int(t.user_attrs["failure_class"])).name] += 1
+    return out
+
+
+def format_weights(attrs: Mapping[str, Any]) -> str:
+    """A trial's normalised weights, ``cot=1 impact=0.3``, in criterion order."""
+    return " ".join(f"{k}={attrs[f'weight/{k}']:.4g}" for k in CRITERIA if f"weight/{k}" in attrs)

@@ -25,6 +25,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import zlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,11 +58,6 @@ POLL_S = 2.0
 #: ``knee_ligament`` in a walk that never hyperextends the knee) is normalised by that
 #: share of its typical size instead: dividing by ≈ 0 would make its weight meaningless.
 SCALE_FLOOR = 1e-3
-HEAD_STABILITY_CAVEAT = (
-    "head_stability optimised alone sits on its smoothing floor 2ε/v (the pelvis glides the "
-    "head at constant velocity): normalising by its value alone divides by the floor, not "
-    "by a walk's value"
-)
 
 
 def peak_rss_mib() -> float:
@@ -74,8 +70,15 @@ def worker_id() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-class BudgetMet(Exception):
-    """This worker's new trial is beyond the study's budget (another worker took it)."""
+class ReferenceSolveError(ValueError):
+    """A reference solve of the study's normalisation did not converge: the definition
+    (its mesh, speed or reference weights) cannot be normalised as it stands."""
+
+
+#: The environment variable that names the storage when ``--storage`` is not given.
+STORAGE_ENV = "GAITTUNE_STORAGE"
+#: A trial created beyond the budget because two workers took its last place at once.
+SURPLUS_ATTR = "gaittune:surplus"
 
 
 # --- normalisation -------------------------------------------------------------------
@@ -112,18 +115,20 @@ def scales_from(
             )
             value = floor
         scales[key] = value
-    if definition.normalisation == "alone" and "head_stability" in definition.criteria:
-        caveats.append(HEAD_STABILITY_CAVEAT)
-    return scales, caveats
+    return scales, [*caveats, *definition.caveats()]
 
 
 def ensure_references(study: optuna.Study, context: StudyContext) -> dict[str, float]:
-    """The study's normalising values: read from the study, or solved once and stored
-    (reference solutions as study artifacts, their criteria as system attributes).
+    """The study's normalising values: read from the study, or solved and stored
+    (reference solutions as study artifacts, their criteria as study user attributes).
+
+    ``tune`` solves them before its workers start. Workers that join a study without them
+    (one created elsewhere) solve them too; two that race solve the same problem from the
+    same start on one thread, so they store the same values, and the first stored win.
 
     Raises
     ------
-    RuntimeError
+    ReferenceSolveError
         A reference solve did not converge: the study cannot be normalised.
     """
     stored = study.user_attrs.get(storage.SCALES_ATTR)
@@ -149,7 +154,7 @@ def ensure_references(study: optuna.Study, context: StudyContext) -> dict[str, f
             outcome = run_trial(unscaled, weights)
             solution = outcome.solution
             if solution is None or not solution.success:
-                raise RuntimeError(
+                raise ReferenceSolveError(
                     f"the {label} reference solve ({weights}) did not converge "
                     f"({outcome.status}): the study cannot be normalised; try another "
                     "normalisation or a finer mesh"
@@ -247,12 +252,15 @@ def warm_start(
 def make_objective(
     study: optuna.Study, context: StudyContext
 ) -> Callable[[optuna.Trial], float | tuple[float, ...]]:
+    """The Optuna objective of a study: the trial contract (:func:`run_trial`) with its
+    warm start from the storage, its attributes, artifacts and constraint recorded."""
     definition = context.definition
 
     def objective(trial: optuna.Trial) -> float | tuple[float, ...]:
-        if budget_rank(study, trial) >= current_budget(study):
-            storage.set_trial_system_attr(trial, "gaittune:surplus", True)
-            raise BudgetMet(f"trial {trial.number}: the study's budget is met")
+        if budget_rank(study, trial) >= effective_budget(study, definition):
+            # Pruned, not failed: it never ran, and Optuna logs a failure's traceback.
+            storage.set_trial_system_attr(trial, SURPLUS_ATTR, True)
+            raise optuna.TrialPruned(f"trial {trial.number}: the study's budget is met")
         storage.set_trial_system_attr(trial, storage.WORKER_ATTR, worker_id())
         normalised = space.suggest(trial, definition)
         start = warm_start(study, context, space.solver_weights(normalised, context.scales))
@@ -305,10 +313,14 @@ def make_sampler(
     return optuna.samplers.GridSampler(space.grid_space(definition), seed=worker_seed)
 
 
-def worker_seed(definition: StudyDefinition, worker_index: int, trials_so_far: int) -> int | None:
+def worker_seed(definition: StudyDefinition, worker: int | str, trials_so_far: int) -> int | None:
+    """A sampler seed of this worker: from the study's seed, the worker (its index among
+    ``tune``'s workers, or its ``host:pid`` when it joined on its own, so that workers on
+    other machines differ too) and the trials the study had when it started."""
     if definition.seed is None:
         return None
-    return (definition.seed * 1_000_003 + worker_index * 10_007 + trials_so_far) % 2**31
+    tag = worker if isinstance(worker, int) else zlib.crc32(worker.encode())
+    return (definition.seed * 1_000_003 + tag * 10_007 + trials_so_far) % 2**31
 
 
 # --- the loop -------------------------------------------------------------------------
@@ -320,18 +332,21 @@ def current_budget(study: optuna.Study) -> int:
 
 
 def grid_size(definition: StudyDefinition) -> int | None:
+    """Points of a grid study's grid (``None`` for other samplers)."""
     if definition.sampler != "grid":
         return None
     return math.prod(len(v) for v in definition.grid.values())
 
 
 def effective_budget(study: optuna.Study, definition: StudyDefinition) -> int:
+    """The trials the study completes: its budget, or fewer when its grid is smaller."""
     size = grid_size(definition)
     budget = current_budget(study)
     return budget if size is None else min(budget, size + len(definition.enqueue))
 
 
 def counts(study: optuna.Study) -> dict[TrialState, int]:
+    """The study's trials by state."""
     out = dict.fromkeys(TrialState, 0)
     for t in study.get_trials(deepcopy=False):
         out[t.state] += 1
@@ -364,9 +379,7 @@ def progress_line(
     budget = current_budget(study)
     complete = c[TrialState.COMPLETE]
     attrs = trial.user_attrs
-    weights = " ".join(
-        f"{k}={attrs[f'weight/{k}']:.3g}" for k in CRITERIA if f"weight/{k}" in attrs
-    )
+    weights = storage.format_weights(attrs)
     failure = FailureClass(int(attrs.get("failure_class", 0)))
     value = ", ".join(f"{v:.4f}" for v in trial.values or [])
     source = attrs.get("warm_start/source_trial")
@@ -392,15 +405,17 @@ def run_worker(
     storage_url: str,
     study_name: str | None,
     *,
-    worker_index: int = 0,
+    worker_index: int | None = 0,
     heartbeat_interval_s: int = storage.HEARTBEAT_INTERVAL_S,
     grace_period_s: int = storage.GRACE_PERIOD_S,
     echo: Callable[[str], None] | None = None,
 ) -> WorkerSummary:
     """Work a study until its budget of completed trials is met (across all workers).
 
-    ``echo`` receives a progress line per finished trial (default: printed at once, so
-    that a log file follows the study as it runs).
+    ``worker_index``: this worker's number among ``tune``'s workers (``None`` for one
+    that joined on its own: its seed then comes from its host and pid). ``echo`` receives
+    a progress line per finished trial (default: printed at once, so that a log file
+    follows the study as it runs).
     """
     if echo is None:
         echo = functools.partial(print, flush=True)
@@ -413,7 +428,8 @@ def run_worker(
     context = build_context(definition, {})
     scales = ensure_references(study, context)
     context = dataclasses.replace(context, scales=scales)
-    sampler = make_sampler(definition, worker_seed(definition, worker_index, len(study.trials)))
+    worker = worker_id() if worker_index is None else worker_index
+    sampler = make_sampler(definition, worker_seed(definition, worker, len(study.trials)))
     study = optuna.load_study(study_name=study_name, storage=backend, sampler=sampler)
     objective = make_objective(study, context)
     started = time.monotonic()
@@ -433,28 +449,61 @@ def run_worker(
             break
         claimed = complete + c[TrialState.RUNNING] + c[TrialState.WAITING]
         if claimed >= budget and c[TrialState.WAITING] == 0:
+            # Others' trials could meet the budget: wait, unless their workers are gone.
             fail_stale_trials(study)
+            fail_dead_local_trials(study, backend)
             time.sleep(POLL_S)
             continue
-        study.optimize(objective, n_trials=1, catch=(BudgetMet,), callbacks=[report])
+        study.optimize(objective, n_trials=1, callbacks=[report])
     return WorkerSummary(
         done_here, counts(study)[TrialState.COMPLETE], current_budget(study), best_line(study)
     )
 
 
+def _dead(pid: int) -> bool:
+    """Whether process ``pid`` of this host has ended (a zombie has)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return True
+    except OSError:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        except PermissionError:
+            return False
+        return False
+    return state in ("Z", "X")
+
+
+def fail_dead_local_trials(study: optuna.Study, backend: optuna.storages.BaseStorage) -> None:
+    """On a storage without heartbeats (a journal file), fail the running trials whose
+    worker was a process of this host that has ended, and queue their weights again, as
+    heartbeats do on an RDB."""
+    if isinstance(backend, optuna.storages.RDBStorage):
+        return
+    host = socket.gethostname()
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        owner = str(t.system_attrs.get(storage.WORKER_ATTR, ""))
+        name, _, pid = owner.rpartition(":")
+        if name == host and pid.isdigit() and _dead(int(pid)):
+            log.warning("trial %d: its worker %s has ended; retrying it", t.number, owner)
+            study.tell(t.number, state=TrialState.FAIL)
+            storage.retry_stale_trial(study, t)
+
+
 # --- several workers ------------------------------------------------------------------
 
 
-def worker_command(
-    storage_url: str, study_name: str, index: int, heartbeat: int, grace: int
-) -> list[str]:
+def worker_command(study_name: str, index: int, heartbeat: int, grace: int) -> list[str]:
+    """The command line of ``tune``'s worker ``index`` (the storage URL travels in the
+    environment, where other users cannot read a password in it)."""
     return [
         sys.executable,
         "-m",
         "tuner.cli",
         "worker",
-        "--storage",
-        storage_url,
         "--study",
         study_name,
         "--index",
@@ -479,11 +528,14 @@ def run_workers(
 
     Returns the exit status (non-zero when a worker failed).
     """
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", STORAGE_ENV: storage_url}
+    # Each worker in its own session: a Ctrl-C reaches this process only, which passes it
+    # on once (a second signal could land in a worker's tell and strand its trial).
     procs = [
         subprocess.Popen(
-            worker_command(storage_url, study_name, i, heartbeat_interval_s, grace_period_s),
+            worker_command(study_name, i, heartbeat_interval_s, grace_period_s),
             env=env,
+            start_new_session=True,
         )
         for i in range(workers)
     ]
@@ -492,7 +544,8 @@ def run_workers(
     except KeyboardInterrupt:
         for p in procs:
             p.send_signal(signal.SIGINT)
-        codes = [p.wait() for p in procs]
+        for p in procs:
+            p.wait()
         return 130
     return max(codes, default=0)
 
@@ -502,24 +555,17 @@ def run_workers(
 
 def summary_lines(study: optuna.Study) -> list[str]:
     """The closing summary: trials by class, the best weights and their agreement."""
-    c = counts(study)
-    complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-    by_class = {f: 0 for f in FailureClass}
-    for t in complete:
-        by_class[FailureClass(int(t.user_attrs.get("failure_class", 0)))] += 1
+    by_class = storage.trials_by_class(study)
     lines = [
-        f"study {study.study_name}: {c[TrialState.COMPLETE]} of {current_budget(study)} trials "
-        "complete (" + ", ".join(f"{n} {f.description}" for f, n in by_class.items() if n) + ")"
+        f"study {study.study_name}: {sum(by_class.values())} of {current_budget(study)} trials "
+        "complete ("
+        + ", ".join(f"{n} {FailureClass[f].description}" for f, n in by_class.items() if n)
+        + ")"
     ]
     for t in storage.best_walks(study)[:5]:
-        weights = ", ".join(
-            f"{k}={t.user_attrs[f'weight/{k}']:.4g}"
-            for k in CRITERIA
-            if f"weight/{k}" in t.user_attrs
-        )
         lines.append(
-            f"best trial {t.number}: {weights}: overall R² {t.user_attrs['r2/overall']:.3f}, "
-            f"RMSE {t.user_attrs['rmse_sd/overall']:.2f} SD"
+            f"best trial {t.number}: {storage.format_weights(t.user_attrs)}: overall R² "
+            f"{t.user_attrs['r2/overall']:.3f}, RMSE {t.user_attrs['rmse_sd/overall']:.2f} SD"
         )
     return lines
 
@@ -540,12 +586,13 @@ def cli_tune(args: Any) -> int:
     # A sampler that cannot run here (gp without PyTorch) fails before the study exists.
     make_sampler(definition, None)
     url = args.storage
+    shown = storage.shown(url)
     artifacts = Path(args.artifacts) if args.artifacts else storage.default_artifact_dir(url)
     backend = storage.open_storage(url, **_storage_args(args))
     study = storage.create_or_resume(backend, definition, artifacts)
     done = counts(study)[TrialState.COMPLETE]
     print(
-        f"study {definition.name} in {url}: {done} of {definition.trials} trials complete; "
+        f"study {definition.name} in {shown}: {done} of {definition.trials} trials complete; "
         f"artifacts in {study.user_attrs[storage.ARTIFACTS_ATTR]}",
         flush=True,
     )
@@ -558,7 +605,7 @@ def cli_tune(args: Any) -> int:
             ensure_references(study, build_context(definition, {}))
             if args.workers == 0:
                 print(f"study {definition.name} is ready: start workers with")
-                print(f"  gaittune worker --storage {url} --study {definition.name}")
+                print(f"  gaittune worker --storage {shown} --study {definition.name}")
                 return 0
             code = run_workers(url, definition.name, args.workers, **_storage_args(args))
     except KeyboardInterrupt:
@@ -568,8 +615,8 @@ def cli_tune(args: Any) -> int:
         return 130
     for line in summary_lines(study):
         print(line)
-    print(f"report:    gaittune report --storage {url} --study {definition.name}")
-    print(f"dashboard: gaittune dashboard --storage {url}")
+    print(f"report:    gaittune report --storage {shown} --study {definition.name}")
+    print(f"dashboard: gaittune dashboard --storage {shown}")
     return code
 
 

@@ -74,6 +74,8 @@ MAX_PENETRATION_M = 0.03
 # transcription's own error (2e-3 per interval at 50 intervals). 1e-6 made warm solves
 # wander on a flat optimum: median 85 → 68 iterations, 20 weight vectors at 50 intervals.
 CONSTRAINT_TOLERANCE = 1e-4
+#: IPOPT's status when an exception stopped it from outside (CasADi's interrupt check).
+INTERRUPTED_STATUS = "NonIpopt_Exception_Thrown"
 
 
 class NonFiniteSolutionError(ArithmeticError):
@@ -826,7 +828,8 @@ def solve(
 
     A failed solve is a result: the returned solution says why (``success`` false, the
     IPOPT status, the largest violations and the variables at their bounds); it never
-    raises for a non-converged NLP. Bad input raises ``ValueError``.
+    raises for a non-converged NLP. Bad input raises ``ValueError``; a non-finite point
+    :class:`NonFiniteSolutionError`; a Ctrl-C during the solve ``KeyboardInterrupt``.
 
     Parameters
     ----------
@@ -860,6 +863,12 @@ def solve(
         t0 = time.perf_counter()
         result = nlp_solver(**(args if strategy == "warm" else _cold(args)))
         stats = nlp_solver.stats()
+        if stats["return_status"] == INTERRUPTED_STATUS:
+            # The NLP has no Python callbacks, so the exception IPOPT saw is CasADi's
+            # KeyboardInterruptException: a Ctrl-C (SIGINT) that CasADi turned into a
+            # status. Raised again, it stops the caller as Python's own would; retried, the
+            # interrupt would be lost.
+            raise KeyboardInterrupt("the solve was interrupted")
         attempts.append(
             Attempt(
                 strategy,

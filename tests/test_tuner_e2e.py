@@ -196,6 +196,36 @@ def test_resume_continues_without_repeating_trials(tmp_path: Path) -> None:
     assert len(set(values)) == 6, "a resumed study proposed a point again"
 
 
+def test_ctrl_c_stops_the_workers_and_the_study_resumes(tmp_path: Path) -> None:
+    study_file = write_study(tmp_path, "stop", 8)
+    url = f"sqlite:///{tmp_path / 'stop.db'}"
+    command = [sys.executable, "-m", "tuner.cli", "tune", str(study_file), "--storage", url]
+    tune = subprocess.Popen([*command, "--workers", "2"], cwd=tmp_path, stdout=subprocess.PIPE)
+    study: optuna.Study | None = None
+    deadline = time.monotonic() + 600
+    while time.monotonic() < deadline:
+        time.sleep(0.2)
+        try:
+            study = load(url, "stop")
+        except KeyError:
+            continue
+        if len(complete(study)) >= 2:
+            break
+    assert study is not None
+    tune.send_signal(signal.SIGINT)  # what Ctrl-C sends
+    tune.communicate(timeout=120)
+    assert tune.returncode == 130
+    finished = {t.number: t.params for t in complete(study)}
+    assert 2 <= len(finished) < 8
+    assert not study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+    gaittune("tune", str(study_file), "--workers", "2", "--storage", url, cwd=tmp_path)
+    check_trials(study, 8)
+    # Nothing finished was lost or solved again.
+    assert {n: p for n, p in ((t.number, t.params) for t in complete(study)) if n in finished} == (
+        finished
+    )
+
+
 def test_a_trial_over_its_budget_is_completed_penalised_and_constrained(tmp_path: Path) -> None:
     study_file = write_study(tmp_path, "budget", 2, budget={"iterations": 1, "warm_iterations": 1})
     url = f"sqlite:///{tmp_path / 'budget.db'}"

@@ -25,6 +25,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 import zlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -450,7 +451,11 @@ def run_worker(
         claimed = complete + c[TrialState.RUNNING] + c[TrialState.WAITING]
         if claimed >= budget and c[TrialState.WAITING] == 0:
             # Others' trials could meet the budget: wait, unless their workers are gone.
-            fail_stale_trials(study)
+            with warnings.catch_warnings():
+                # Optuna marks it experimental; it is its documented way to fail stale
+                # trials outside optimize().
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                fail_stale_trials(study)
             fail_dead_local_trials(study, backend)
             time.sleep(POLL_S)
             continue

@@ -67,13 +67,19 @@ def typical_size(weights: Any) -> Any:
     return sum(weights[i] * TYPICAL[k] for i, k in enumerate(CRITERIA))
 
 
+#: The largest weight: Σ wᵢsᵢ stays far from overflow (s up to 1e4), and only the
+#: weights' ratios shape the optimum.
+MAX_WEIGHT = 1e12
+
+
 def validate_weights(weights: dict[str, float]) -> dict[str, float]:
     """Check a weight dictionary; returns it complete (missing criteria weigh 0).
 
     Raises
     ------
     ValueError
-        Unknown criterion, a negative or non-finite weight, or all weights zero.
+        Unknown criterion, a negative, non-finite or too large (over :data:`MAX_WEIGHT`)
+        weight, or all weights zero.
     """
     unknown = sorted(set(weights) - set(CRITERIA))
     if unknown:
@@ -83,6 +89,11 @@ def validate_weights(weights: dict[str, float]) -> dict[str, float]:
         w = float(weights.get(key, 0.0))
         if not np.isfinite(w) or w < 0:
             raise ValueError(f"weight of {key!r} must be finite and ≥ 0, got {weights.get(key)!r}")
+        if w > MAX_WEIGHT:
+            raise ValueError(
+                f"weight of {key!r} is {w:g}, over {MAX_WEIGHT:g}: the objective's scale "
+                "Σ wᵢsᵢ would overflow (only the weights' ratios matter: scale them down)"
+            )
         out[key] = w
     if not any(out.values()):
         raise ValueError("at least one criterion needs a positive weight")

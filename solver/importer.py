@@ -271,6 +271,33 @@ def _fit_ok(f: PathFit) -> bool:
     return _fit_score(f) <= 1.0
 
 
+#: An OpenSim model file is XML whose root element is this (within its first KiB).
+OSIM_ROOT = "<OpenSimDocument"
+
+
+def check_osim_file(path: Path) -> None:
+    """Refuse, in one line, a path that is not an OpenSim model file, before OpenSim's
+    own process reads it (whose failure is a C++ traceback).
+
+    Raises
+    ------
+    ValueError
+        Missing, a folder, unreadable, or without an ``<OpenSimDocument>`` root.
+    """
+    if not path.exists():
+        raise ValueError(f"OpenSim model not found: {path}")
+    if not path.is_file():
+        raise ValueError(f"{path} is a folder, not an OpenSim model file")
+    try:
+        head = path.read_bytes()[:1024].decode("utf-8", errors="replace")
+    except OSError as exc:
+        raise ValueError(f"OpenSim model {path} cannot be read ({exc.strerror})") from None
+    if OSIM_ROOT not in head:
+        raise ValueError(
+            f"{path} is not an OpenSim model (.osim XML with an <OpenSimDocument> root)"
+        )
+
+
 def import_model(osim_path: str | Path, grid: int | None = None) -> Model:
     """Read a planar OpenSim model and return the project's :class:`Model`.
 
@@ -281,8 +308,7 @@ def import_model(osim_path: str | Path, grid: int | None = None) -> Model:
         muscle parameter, a muscle path the polynomial cannot follow).
     """
     osim_path = Path(osim_path)
-    if not osim_path.is_file():
-        raise ValueError(f"OpenSim model not found: {osim_path}")
+    check_osim_file(osim_path)
     desc = json.loads(str(run_oracle("describe", {"osim": str(osim_path.resolve())})["json"]))
     segments, frames = merge_segments(desc["bodies"], desc["joints"])
     coords = tuple(

@@ -25,6 +25,7 @@ import importlib.metadata
 import json
 import os
 import secrets
+import zipfile
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
@@ -299,6 +300,33 @@ def save(cycle: GaitCycle, path: str | Path) -> Path:
     return _write_npz(path, _cycle_payload(cycle))
 
 
+def open_npz(path: Path, what: str) -> np.lib.npyio.NpzFile:
+    """Open an ``.npz`` archive without pickles, or say in one line why it is not one.
+
+    Raises
+    ------
+    ValueError
+        Missing, a folder, empty, truncated or corrupt, a single ``.npy`` array, or not
+        NumPy's format at all (numpy's own message for that case advises loading with
+        ``allow_pickle``, unsafe for a file from elsewhere, so it is not passed on).
+    """
+    try:
+        archive = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise ValueError(f"{what} file not found: {path}") from None
+    except IsADirectoryError:
+        raise ValueError(f"{path} is a folder, not a {what} file") from None
+    except EOFError:
+        raise ValueError(f"{path} is empty, not a {what} .npz file") from None
+    except zipfile.BadZipFile:
+        raise ValueError(f"{path} is a truncated or corrupt .npz archive") from None
+    except (OSError, ValueError):
+        raise ValueError(f"{path} is not a NumPy .npz archive (a {what} file)") from None
+    if not isinstance(archive, np.lib.npyio.NpzFile):
+        raise ValueError(f"{path} holds a single .npy array, not a {what} .npz archive")
+    return archive
+
+
 def load(path: str | Path) -> GaitCycle:
     """Read a :class:`GaitCycle` written by :func:`save`.
 
@@ -308,13 +336,7 @@ def load(path: str | Path) -> GaitCycle:
         Missing file, not an ``.npz`` archive, wrong format version or missing keys.
     """
     path = Path(path)
-    try:
-        archive = np.load(path, allow_pickle=False)
-    except FileNotFoundError:
-        raise ValueError(f"gait cycle file not found: {path}") from None
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"{path} is not a gait cycle .npz file: {exc}") from None
-    with archive as data:
+    with open_npz(path, "gait cycle") as data:
         keys = set(data.files)
         needed = {f.name for f in fields(GaitCycle)} | {"format_version"}
         missing = sorted(needed - keys)
@@ -563,9 +585,11 @@ def load_solution(path: str | Path) -> GaitSolution:
         Not a solution file (a bare gait cycle, a wrong version, missing keys).
     """
     cycle = load(path)
-    with np.load(Path(path), allow_pickle=False) as data:
+    with open_npz(Path(path), "solution") as data:
         if "solution_json" not in data.files:
             raise ValueError(f"{path} holds a gait cycle, not a solution")
+        if "solution_format_version" not in data.files:
+            raise ValueError(f"{path}: a solution without its format version")
         version = int(data["solution_format_version"])
         if version not in READABLE_SOLUTION_FORMATS:
             raise ValueError(

@@ -160,6 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="largest scaled constraint violation of the solutions (default 1e-6)",
     )
     val.add_argument(
+        "--max-iterations", type=int, default=2000, help="IPOPT iterations per solve (2000)"
+    )
+    val.add_argument(
         "--refine",
         action="store_true",
         help="also solve each mesh again with its nodes moved to spread the local error evenly",

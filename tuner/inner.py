@@ -52,13 +52,16 @@ def parse_weights(text: str) -> dict[str, float]:
     Raises
     ------
     ValueError
-        Malformed pairs, unknown criteria, negative or non-finite weights.
+        Malformed pairs, a criterion given twice, unknown criteria, negative, non-finite
+        or too large weights.
     """
     weights: dict[str, float] = {}
     for part in filter(None, (p.strip() for p in text.split(","))):
         key, sep, value = part.partition("=")
         if not sep:
             raise ValueError(f"--weights: expected criterion=value, got {part!r}")
+        if key.strip() in weights:
+            raise ValueError(f"--weights: {key.strip()!r} is given twice")
         try:
             weights[key.strip()] = float(value)
         except ValueError:
@@ -225,11 +228,20 @@ def cli_validate(args: argparse.Namespace) -> int:
     from solver.transcription import refined_nodes
     from solver.validation import validate
 
-    meshes = [int(m) for m in str(args.mesh).split(",") if m.strip()]
+    try:
+        meshes = [int(m) for m in str(args.mesh).split(",") if m.strip()]
+    except ValueError:
+        raise ValueError(f"--mesh: comma-separated interval counts, got {args.mesh!r}") from None
+    check_speed(args.speed)
     schemes = [s.strip() for s in str(args.scheme).split(",") if s.strip()]
     # Every configuration is checked before the first (long) solve.
     configs = {
-        (s, m): ProblemConfig(intervals=m, scheme=s, constraint_tolerance=args.constraint_tolerance)
+        (s, m): ProblemConfig(
+            intervals=m,
+            scheme=s,
+            constraint_tolerance=args.constraint_tolerance,
+            max_iterations=args.max_iterations,
+        )
         for s in schemes
         for m in meshes
     }
@@ -257,6 +269,7 @@ def cli_validate(args: argparse.Namespace) -> int:
                 "intervals": config.intervals,
                 "mesh": mesh,
                 "status": solution.status,
+                "success": solution.success,
                 "objective": solution.objective,
                 "end_state_difference": result.mean_abs_difference,
                 "per_interval_difference": result.per_interval,
@@ -286,4 +299,10 @@ def cli_validate(args: argparse.Namespace) -> int:
                 solve_and_validate(dataclasses.replace(config, mesh_nodes=nodes), solution)
     if args.json:
         print(json.dumps(rows, indent=1))
-    return 0 if all(math.isfinite(r["end_state_difference"]) for r in rows) else 1
+    failed = [r for r in rows if not r["success"]]
+    for r in failed:
+        print(
+            f"gaittune: {r['scheme']} at {r['intervals']} intervals did not converge: {r['status']}"
+        )
+    ok = not failed and all(math.isfinite(r["end_state_difference"]) for r in rows)
+    return 0 if ok else 1

@@ -212,6 +212,12 @@ def load_normative(name_or_path: str | Path | None = None) -> NormativeSet:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ValueError(f"normative file not found: {path}") from None
+    except IsADirectoryError:
+        raise ValueError(f"normative set {path} is a folder, not a CSV file") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"normative file {path} is not a text (UTF-8) CSV file") from None
+    except OSError as exc:
+        raise ValueError(f"normative file {path} cannot be read ({exc.strerror})") from None
     return read_normative_csv(text, name=str(path))
 
 

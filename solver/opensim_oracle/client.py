@@ -36,11 +36,14 @@ def run_oracle(task: str, request: dict[str, Any]) -> dict[str, np.ndarray]:
             cwd=Path(__file__).resolve().parents[2],
         )
         if proc.returncode != 0:
-            tail = "\n".join(proc.stderr.strip().splitlines()[-5:])
+            # The child's last line is its exception's message; the traceback above it
+            # is OpenSim's (or ours) and says nothing a user can act on.
+            lines = proc.stderr.strip().splitlines()
+            tail = lines[-1] if lines else f"exit status {proc.returncode}"
             if "No module named 'opensim'" in proc.stderr:
                 raise ValueError(
                     "OpenSim is not installed: pip install 'gaittune[opensim]' (opensim 4.6)"
                 )
-            raise ValueError(f"OpenSim oracle task {task!r} failed:\n{tail}")
+            raise ValueError(f"OpenSim oracle task {task!r} failed: {tail}")
         with np.load(out) as data:
             return {k: data[k] for k in data.files}

@@ -19,7 +19,10 @@ from solver.model import Model
 from solver.node import foot_of
 from solver.solution import GaitSolution
 
-_MIN_FORCE_N = 1.0
+#: Below this vertical force [N] a foot's centre of pressure is undefined (the export
+#: holds the last one there); tiny, so that the exported moment x·fy misses the true one
+#: by less than 1e-9 N per metre of lever wherever the foot is (even barely) loaded.
+_MIN_FORCE_N = 1e-9
 
 
 def _write_table(
@@ -69,28 +72,41 @@ def export_states(model: Model, solution: GaitSolution, path: str | Path) -> Pat
     return write_states(model, c.time, c.coordinates, c.speeds, solution.activations, path)
 
 
+def floor_point_x(
+    px: np.ndarray, py: np.ndarray, fx: np.ndarray, fy: np.ndarray
+) -> np.ndarray:
+    """x [m] of the point on the floor (y = 0) where the summed force, with no free
+    torque, has the same moment about the origin as forces (fx, fy) [N] applied at
+    points (px, py) [m] (rows: the forces, columns: the samples).
+
+    Mz = Σ (px·fy − py·fx) = x·Σfy: the planar centre of pressure. The force-weighted mean
+    of px alone drops the −py·fx term, and the spheres' application points sit below the
+    floor, by up to 11 mm in walking.
+    """
+    return np.asarray(np.sum(px * fy - py * fx, axis=0) / np.sum(fy, axis=0))
+
+
 def centre_of_pressure(model: Model, solution: GaitSolution) -> dict[str, np.ndarray]:
-    """x of each foot's centre of pressure on the ground [m]: the force-weighted mean of its
-    spheres' application points (``nan`` where the foot carries less than 1 N)."""
+    """x of each foot's centre of pressure on the floor [m] (:func:`floor_point_x` of its
+    spheres' forces); ``nan`` where the foot carries less than :data:`_MIN_FORCE_N`."""
     cycle = solution.cycle
     q, qdot = cycle.coordinates.T, cycle.speeds.T
     kin = skeleton.segment_kinematics(model, q, qdot)
-    moment = {"r": np.zeros(q.shape[1]), "l": np.zeros(q.shape[1])}
-    force = {"r": np.zeros(q.shape[1]), "l": np.zeros(q.shape[1])}
+    rows: dict[str, list[tuple[np.ndarray, ...]]] = {"r": [], "l": []}
     for sphere in model.contacts:
         pk = skeleton.point_kinematics(kin, sphere.segment, sphere.location)
         f = contact.contact_force(
             sphere, pk.pos[0], pk.pos[1], pk.vel[0], pk.vel[1], kin[sphere.segment].omega
         )
         side = "r" if foot_of(sphere.segment) == 0 else "l"
-        moment[side] += np.asarray(f.px) * np.asarray(f.fy)
-        force[side] += np.asarray(f.fy)
-    return {
-        side: np.where(
-            force[side] > _MIN_FORCE_N, moment[side] / np.maximum(force[side], _MIN_FORCE_N), np.nan
-        )
-        for side in ("r", "l")
-    }
+        rows[side].append(tuple(np.asarray(v, float) for v in (f.px, f.py, f.fx, f.fy)))
+    out = {}
+    for side, forces in rows.items():
+        px, py, fx, fy = (np.array(c) for c in zip(*forces, strict=True))
+        loaded = np.sum(fy, axis=0) > _MIN_FORCE_N
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out[side] = np.where(loaded, floor_point_x(px, py, fx, fy), np.nan)
+    return out
 
 
 def export_grf(model: Model, solution: GaitSolution, path: str | Path) -> Path:

@@ -194,3 +194,18 @@ def test_contact_states_cover_contact_and_air_and_the_application_point(model: M
     big = np.abs(a["theirs_moment"]) > 1e-3
     rel = np.abs(a["ours_moment"][big] - a["theirs_moment"][big]) / np.abs(a["theirs_moment"][big])
     assert rel.max() < 1e-6
+
+
+def test_the_floor_point_keeps_the_moment_of_forces_applied_below_the_floor() -> None:
+    from solver.export import floor_point_x
+
+    # Two spheres' forces (N) at points (m) a little below the floor, by hand:
+    # Mz = 0.1·400 − (−0.01)·50 + 0.3·200 − (−0.005)·(−20) = 100.4 N·m, Σfy = 600 N.
+    px, py = np.array([[0.1], [0.3]]), np.array([[-0.01], [-0.005]])
+    fx, fy = np.array([[50.0], [-20.0]]), np.array([[400.0], [200.0]])
+    x = floor_point_x(px, py, fx, fy)
+    np.testing.assert_allclose(x, [100.4 / 600.0], rtol=1e-15)
+    # The summed force applied there, on the floor, has that moment; the force-weighted
+    # mean of px (the old centre of pressure) missed it by 0.4 N·m.
+    assert x[0] * 600.0 - 0.0 * 30.0 == pytest.approx(100.4, rel=1e-14)
+    assert (0.1 * 400 + 0.3 * 200) / 600 * 600.0 == pytest.approx(100.0)

@@ -9,6 +9,7 @@ import numpy as np
 from solver import paths, skeleton
 from solver.check import Row, error_row, random_states
 from solver.model import Model
+from solver.node import foot_of
 from solver.opensim_oracle.client import run_oracle
 
 
@@ -90,3 +91,30 @@ def compare_moment_arms(model: Model, osim: Path, n_states: int, seed: int) -> R
 
 
 COMPARISONS = [compare_inverse_dynamics, compare_lengths, compare_moment_arms]
+
+
+def exported_inverse_dynamics(
+    model: Model, osim: Path, states: Path, grf: Path, qddot: np.ndarray
+) -> dict[str, np.ndarray]:
+    """OpenSim's ``InverseDynamicsSolver`` on the exported files: q, q̇ from ``states``
+    (:func:`solver.export.export_states`), the feet's loads from ``grf``
+    (:func:`solver.export.export_grf`) as ``ExternalForce``\\ s and no other force,
+    q̈ [n × n_q] given. ``time`` [n] and ``tau`` [n × n_q] (``model``'s coordinate order).
+    """
+    feet: dict[str, str] = {}
+    for sphere in model.contacts:
+        side = "r" if foot_of(sphere.segment) == 0 else "l"
+        if feet.setdefault(side, sphere.segment) != sphere.segment:
+            raise ValueError(
+                f"the {side} foot's contact spheres are on {feet[side]} and {sphere.segment}: "
+                "one ExternalForce per foot cannot carry them"
+            )
+    request = {
+        "osim": str(osim.resolve()),
+        "coordinates": list(model.coordinate_names),
+        "states": str(Path(states).resolve()),
+        "grf": str(Path(grf).resolve()),
+        "feet": feet,
+        "qddot": np.asarray(qddot, dtype=float).tolist(),
+    }
+    return run_oracle("inverse_dynamics_external", request)

@@ -4,8 +4,10 @@ The states file uses OpenSim 4's state-variable paths (``/jointset/<joint>/<coor
 value`` and ``/speed``, ``/<muscle>/activation`` for the top-level muscles of
 ``2D_gait.osim``), angles in radians, so it plays in the OpenSim GUI on the model it came
 from. The GRF file follows OpenSim's ExternalLoads convention (force, point and torque
-per foot, ``ground_force_r_vx`` …); the point is the centre of pressure on the ground,
-where the vertical force is above 1 N, and the free torque is zero (planar model).
+per foot, ``ground_force_r_vx`` …); the point is the centre of pressure on the floor
+and the free torque is zero wherever the foot pushes on it (planar model). Force, point
+and torque together have exactly the moment of the contact spheres' forces, so OpenSim's
+inverse dynamics with the file as external loads gives the solution's joint moments.
 """
 
 from __future__ import annotations
@@ -19,9 +21,8 @@ from solver.model import Model
 from solver.node import foot_of
 from solver.solution import GaitSolution
 
-#: Below this vertical force [N] a foot's centre of pressure is undefined (the export
-#: holds the last one there); tiny, so that the exported moment x·fy misses the true one
-#: by less than 1e-9 N per metre of lever wherever the foot is (even barely) loaded.
+#: Below this vertical force [N] a foot's centre of pressure is undefined: the export
+#: holds the last one there and the free torque carries the rest of the moment.
 _MIN_FORCE_N = 1e-9
 
 
@@ -37,7 +38,9 @@ def _write_table(
         "endheader",
         "\t".join(header),
     ]
-    lines += ["\t".join(f"{v:.10g}" for v in row) for row in data]
+    # 17 significant digits: every float64 round-trips, so OpenSim reads the solution's
+    # own numbers (with 10, its inverse dynamics missed the joint moments by 2e-7 N·m).
+    lines += ["\t".join(f"{v:.17g}" for v in row) for row in data]
     path.write_text("\n".join(lines) + "\n")
     return path
 
@@ -72,9 +75,7 @@ def export_states(model: Model, solution: GaitSolution, path: str | Path) -> Pat
     return write_states(model, c.time, c.coordinates, c.speeds, solution.activations, path)
 
 
-def floor_point_x(
-    px: np.ndarray, py: np.ndarray, fx: np.ndarray, fy: np.ndarray
-) -> np.ndarray:
+def floor_point_x(px: np.ndarray, py: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> np.ndarray:
     """x [m] of the point on the floor (y = 0) where the summed force, with no free
     torque, has the same moment about the origin as forces (fx, fy) [N] applied at
     points (px, py) [m] (rows: the forces, columns: the samples).
@@ -86,9 +87,9 @@ def floor_point_x(
     return np.asarray(np.sum(px * fy - py * fx, axis=0) / np.sum(fy, axis=0))
 
 
-def centre_of_pressure(model: Model, solution: GaitSolution) -> dict[str, np.ndarray]:
-    """x of each foot's centre of pressure on the floor [m] (:func:`floor_point_x` of its
-    spheres' forces); ``nan`` where the foot carries less than :data:`_MIN_FORCE_N`."""
+def _foot_forces(model: Model, solution: GaitSolution) -> dict[str, tuple[np.ndarray, ...]]:
+    """(px, py, fx, fy) of each foot's spheres' forces over the full cycle, by side
+    (rows: the spheres, columns: the samples) [m], [N]."""
     cycle = solution.cycle
     q, qdot = cycle.coordinates.T, cycle.speeds.T
     kin = skeleton.segment_kinematics(model, q, qdot)
@@ -100,32 +101,47 @@ def centre_of_pressure(model: Model, solution: GaitSolution) -> dict[str, np.nda
         )
         side = "r" if foot_of(sphere.segment) == 0 else "l"
         rows[side].append(tuple(np.asarray(v, float) for v in (f.px, f.py, f.fx, f.fy)))
-    out = {}
-    for side, forces in rows.items():
-        px, py, fx, fy = (np.array(c) for c in zip(*forces, strict=True))
-        loaded = np.sum(fy, axis=0) > _MIN_FORCE_N
-        with np.errstate(divide="ignore", invalid="ignore"):
-            out[side] = np.where(loaded, floor_point_x(px, py, fx, fy), np.nan)
-    return out
+    return {
+        side: tuple(np.array(c) for c in zip(*forces, strict=True)) for side, forces in rows.items()
+    }
+
+
+def _cop(px: np.ndarray, py: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> np.ndarray:
+    loaded = np.sum(fy, axis=0) > _MIN_FORCE_N
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(loaded, floor_point_x(px, py, fx, fy), np.nan)
+
+
+def centre_of_pressure(model: Model, solution: GaitSolution) -> dict[str, np.ndarray]:
+    """x of each foot's centre of pressure on the floor [m] (:func:`floor_point_x` of its
+    spheres' forces); ``nan`` where the foot pushes on the floor with less than
+    :data:`_MIN_FORCE_N` (in the air, or pulled down by the contact's damping as it
+    lifts off)."""
+    return {side: _cop(*f) for side, f in _foot_forces(model, solution).items()}
 
 
 def export_grf(model: Model, solution: GaitSolution, path: str | Path) -> Path:
-    """Write each foot's GRF, centre of pressure and (zero) free torque as a ``.mot`` file.
+    """Write each foot's GRF, point and free torque as a ``.mot`` file.
 
-    Where a foot is in the air its force is ~0 and its point is held at the last
-    centre of pressure (OpenSim needs finite numbers).
+    The point is the centre of pressure (:func:`centre_of_pressure`) with a zero free
+    torque. Where that is undefined the point is interpolated between its neighbours
+    (held at the ends; OpenSim needs finite numbers) and the free torque about z is the
+    rest of the spheres' moment, Σ(px·fy − py·fx) − x·Σfy, so the loads stay exact.
     """
     cycle = solution.cycle
-    cop = centre_of_pressure(model, solution)
     header = ["time"]
     columns = [cycle.time]
     zeros = np.zeros_like(cycle.time)
+    feet = _foot_forces(model, solution)
     for side, grf in (("r", cycle.grf_right), ("l", cycle.grf_left)):
-        x = cop[side]
+        px, py, fx, fy = feet[side]
+        x = _cop(px, py, fx, fy)
         valid = np.flatnonzero(np.isfinite(x))
-        x = np.interp(np.arange(len(x)), valid, x[valid]) if valid.size else zeros
+        held = np.interp(np.arange(len(x)), valid, x[valid]) if valid.size else zeros
+        moment = np.sum(px * fy - py * fx, axis=0)
+        torque = np.where(np.isfinite(x), 0.0, moment - held * np.sum(fy, axis=0))
         header += [f"ground_force_{side}_v{a}" for a in "xyz"]
         header += [f"ground_force_{side}_p{a}" for a in "xyz"]
         header += [f"ground_torque_{side}_{a}" for a in "xyz"]
-        columns += [grf[:, 0], grf[:, 1], zeros, x, zeros, zeros, zeros, zeros, zeros]
+        columns += [grf[:, 0], grf[:, 1], zeros, held, zeros, zeros, zeros, zeros, torque]
     return _write_table(Path(path), "GRF", header, np.column_stack(columns))

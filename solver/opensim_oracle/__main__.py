@@ -11,9 +11,9 @@ import numpy as np
 
 
 def _tasks() -> dict[str, Callable[[dict[str, Any]], dict[str, np.ndarray]]]:
-    from solver.opensim_oracle import forces, kinematics, moco
+    from solver.opensim_oracle import exports, forces, kinematics, moco
 
-    return {**kinematics.TASKS, **forces.TASKS, **moco.TASKS}
+    return {**kinematics.TASKS, **forces.TASKS, **moco.TASKS, **exports.TASKS}
 
 
 def main(argv: list[str]) -> int:

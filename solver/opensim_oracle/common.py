@@ -57,3 +57,28 @@ def mobility_order(
             raise RuntimeError(f"cannot map the speed of {c.getName()} to one mobility")
         order.append(int(changed[0]))
     return order
+
+
+def disable_forces(model: osim.Model) -> None:
+    """Switch off every force of a model not yet initialised: muscles, contacts and
+    actuators (top-level components in ``2D_gait.osim``, hence the component walk)."""
+    model.finalizeConnections()
+    for comp in model.getComponentsList():
+        force = osim.Force.safeDownCast(comp)
+        if force is not None:
+            force.set_appliesForce(False)
+
+
+def generalised_forces(
+    solver: osim.InverseDynamicsSolver,
+    state: osim.State,
+    order: Sequence[int],
+    qddot: np.ndarray,
+) -> np.ndarray:
+    """``solver.solve(state, q̈)`` by coordinate: q̈ and the result in the order of
+    ``order`` (:func:`mobility_order`), whatever the state's mobility order."""
+    udot = osim.Vector(state.getNU(), 0.0)
+    for j, mob in enumerate(order):
+        udot.set(mob, float(qddot[j]))
+    result = solver.solve(state, udot)
+    return np.array([result.get(mob) for mob in order])

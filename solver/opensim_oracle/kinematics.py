@@ -11,6 +11,8 @@ import opensim as osim
 
 from solver.opensim_oracle.common import (
     coordinate_set,
+    disable_forces,
+    generalised_forces,
     load,
     mobility_order,
     quiet,
@@ -292,11 +294,7 @@ def inverse_dynamics(request: dict[str, Any]) -> dict[str, np.ndarray]:
     """
     quiet()
     model = osim.Model(request["osim"])
-    model.finalizeConnections()
-    for comp in model.getComponentsList():
-        force = osim.Force.safeDownCast(comp)
-        if force is not None:
-            force.set_appliesForce(False)
+    disable_forces(model)
     state = model.initSystem()
     coords = coordinate_set(model, request["coordinates"])
     order = mobility_order(model, state, coords)
@@ -306,11 +304,7 @@ def inverse_dynamics(request: dict[str, Any]) -> dict[str, np.ndarray]:
     for i in range(len(q_all)):
         set_coordinates(model, state, coords, q_all[i], u_all[i])
         model.realizeVelocity(state)
-        udot = osim.Vector(state.getNU(), 0.0)
-        for j, mob in enumerate(order):
-            udot.set(mob, float(udot_all[i, j]))
-        result = solver.solve(state, udot)
-        tau[i] = [result.get(mob) for mob in order]
+        tau[i] = generalised_forces(solver, state, order, udot_all[i])
     return {"tau": tau}
 
 

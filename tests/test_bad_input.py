@@ -9,25 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from gaits import smallest_cycle
 
-from solver.solution import GaitCycle, save
-
-
-def _cycle() -> GaitCycle:
-    zeros = np.zeros((3, 1))
-    return GaitCycle(
-        time=np.array([0.0, 0.5, 1.0]),
-        coordinates=zeros,
-        coordinate_names=("pelvis_tx",),
-        speeds=zeros,
-        grf_right=np.zeros((3, 2)),
-        grf_left=np.zeros((3, 2)),
-        joint_moments=zeros,
-        excitations=np.zeros((3, 0)),
-        muscle_names=(),
-        body_mass_kg=60.0,
-        speed_m_s=1.2,
-    )
+from solver.solution import save
 
 
 @pytest.fixture
@@ -35,7 +19,7 @@ def files(tmp_path: Path) -> dict[str, Path]:
     out = {"empty": tmp_path / "empty.npz", "text": tmp_path / "notes.npz"}
     out["empty"].write_bytes(b"")
     out["text"].write_text("time,hip\n0,1\n")
-    whole = save(_cycle(), tmp_path / "whole.npz")
+    whole = save(smallest_cycle(), tmp_path / "whole.npz")
     out["truncated"] = tmp_path / "truncated.npz"
     out["truncated"].write_bytes(whole.read_bytes()[:200])
     out["npy"] = tmp_path / "array.npy"

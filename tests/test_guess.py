@@ -6,35 +6,18 @@ from collections.abc import Mapping
 
 import numpy as np
 import pytest
+from gaits import smallest_cycle
 
 from solver import guess as guesses
 from solver.criteria import CRITERIA
 from solver.problem import BuiltProblem, ProblemConfig, config_dict, get_problem
-from solver.solution import GaitCycle, GaitSolution
+from solver.solution import GaitSolution
 
 MESH = 10
 
 # Σ w·s of the weights below (s: solver.criteria.TYPICAL, cot 2, head_stability 3):
 # {cot: 1} → 2, {head_stability: 1} → 3, {cot: 1, head_stability: 1} → 5.
 NEW = {"cot": 1.0, "head_stability": 1.0}
-
-
-def _cycle() -> GaitCycle:
-    """Three samples of one coordinate: the least a GaitCycle accepts."""
-    zeros = np.zeros((3, 1))
-    return GaitCycle(
-        time=np.array([0.0, 0.5, 1.0]),
-        coordinates=zeros,
-        coordinate_names=("pelvis_tx",),
-        speeds=zeros,
-        grf_right=np.zeros((3, 2)),
-        grf_left=np.zeros((3, 2)),
-        joint_moments=zeros,
-        excitations=np.zeros((3, 0)),
-        muscle_names=(),
-        body_mass_kg=60.0,
-        speed_m_s=1.2,
-    )
 
 
 def gait(
@@ -50,7 +33,7 @@ def gait(
     """A solved gait that carries only what choosing a warm start reads."""
     values = dict.fromkeys(CRITERIA, 0.0) | {"cot": cot, "head_stability": head}
     return GaitSolution(
-        cycle=_cycle(),
+        cycle=smallest_cycle(),
         activations=np.zeros((3, 0)),
         actuator_torques=np.zeros((3, 0)),
         actuator_names=(),

@@ -156,7 +156,9 @@ def test_a_killed_worker_trial_is_retried_and_the_budget_met(tmp_path: Path, kin
     deadline = time.monotonic() + 600
     while killed is None and time.monotonic() < deadline:
         for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
-            if t.params and t.system_attrs.get(storage.WORKER_ATTR, "").endswith(f":{victim.pid}"):
+            # Mid-trial: its weights all sampled (so the retry must carry them all), solving.
+            mine = t.system_attrs.get(storage.WORKER_ATTR, "").endswith(f":{victim.pid}")
+            if mine and len(t.params) == len(STUDY["criteria"]) - 1:
                 os.kill(victim.pid, signal.SIGKILL)
                 killed = t.number
                 before = {x.number for x in complete(study)}

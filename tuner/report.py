@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -189,7 +190,11 @@ def cli_report(args: Any) -> int:
     """``gaittune report --storage URL --study NAME [--out DIR] [--resolve N]``."""
     study = load_study(args.storage, args.study)
     out = Path(args.out) if args.out else Path("report") / study.study_name
-    for path in write_report(study, out, args.resolve):
+    with warnings.catch_warnings():
+        # Optuna marks its matplotlib plots experimental; the report relies on them.
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        written = write_report(study, out, args.resolve)
+    for path in written:
         print(f"wrote {path}")
     return 0
 

@@ -361,6 +361,11 @@ def load(path: str | Path) -> GaitCycle:
         )
 
 
+#: What makes a gait a walk: each foot's stance fraction of the cycle, and how far the
+#: mean vertical GRF may be from one body weight (a fraction of it).
+WALK_STANCE_RANGE = (0.3, 0.9)
+WALK_SUPPORT_TOLERANCE = 0.03
+
 SOLUTION_FORMAT_VERSION = 3
 #: Versions :func:`load_solution` reads (1 had no ``attempts``; 1 and 2 no ``model_hash``
 #: or ``code_version``).
@@ -520,13 +525,14 @@ class GaitSolution:
         }
 
     def is_walk(self) -> bool:
-        """Converged, both feet in stance and swing (30–90 % stance), and the mean
-        vertical GRF within 3 % of body weight."""
+        """Converged, both feet in stance and swing (:data:`WALK_STANCE_RANGE`), and the
+        mean vertical GRF within :data:`WALK_SUPPORT_TOLERANCE` of body weight."""
         w = self.walk()
+        lo, hi = WALK_STANCE_RANGE
         return (
             self.success
-            and all(0.3 < w[k] < 0.9 for k in ("stance_right", "stance_left"))
-            and abs(w["support"] - 1.0) < 0.03
+            and all(lo < w[k] < hi for k in ("stance_right", "stance_left"))
+            and abs(w["support"] - 1.0) < WALK_SUPPORT_TOLERANCE
         )
 
     def summary(self) -> dict[str, Any]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -336,11 +337,23 @@ def test_bad_command_line_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
         (("report", "--storage", f"sqlite:///{tmp_path / 'typo.db'}"), "no such file"),
         (("dashboard", "--storage", str(tmp_path / "typo.log")), "no such file"),
     ]
+    busy = socket.socket()
+    busy.bind(("127.0.0.1", 0))
+    busy.listen()
+    port = str(busy.getsockname()[1])
     for args, message in cases:
         run = _cli(*args, cwd=tmp_path)
         assert run.returncode == 2, (args, run.stderr)
         assert run.stderr.startswith("gaittune: error: ") and message in run.stderr, run.stderr
         assert "Traceback" not in run.stderr
+    # Bottle announces the server before it binds: the error is the last line.
+    run = _cli("dashboard", "--storage", url, "--port", port, cwd=tmp_path)
+    busy.close()
+    assert run.returncode == 2 and "Traceback" not in run.stderr, run.stderr
+    last = run.stderr.strip().splitlines()[-1]
+    assert last == f"gaittune: error: --host 127.0.0.1 --port {port}: cannot serve there " + (
+        "(Address already in use)"
+    )
     assert not (tmp_path / "typo.db").exists() and not (tmp_path / "typo.log").exists()
 
 

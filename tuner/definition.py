@@ -101,8 +101,8 @@ class Budget(BaseModel):
     wall_time_s : wall time of the whole trial [s], warm and cold solves together (each
         IPOPT run gets what is left); ``None`` for no limit.
     warm_iterations : iterations of a warm start before it is abandoned for a cold solve
-        from the reference walk (a warm start that wanders costs more than a cold one:
-        1 761 against 366 iterations in the inner benchmark's worst case).
+        from the reference walk (a warm start that wanders can cost several times a cold
+        one: ``studies/benchmark_inner.py`` reports its worst case).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)

@@ -38,7 +38,12 @@ from solver.problem import (
     get_problem,
     solve,
 )
-from solver.solution import STANDARD_GRAVITY, GaitSolution
+from solver.solution import (
+    STANDARD_GRAVITY,
+    WALK_STANCE_RANGE,
+    WALK_SUPPORT_TOLERANCE,
+    GaitSolution,
+)
 from tuner.definition import StudyDefinition
 from tuner.evaluation import Metrics, NotAWalkError, evaluate
 from tuner.inner import initial_guess, targets
@@ -58,11 +63,9 @@ BUDGET_STATUSES = (
     "Maximum_WallTime_Exceeded",
     "Maximum_CpuTime_Exceeded",
 )
-#: Walk checks: a foot's stance fraction, a flight phase's vertical force, the body
-#: weight carried on average, the imposed speed's relative error.
-STANCE_RANGE = (0.3, 0.9)
+#: Walk checks beyond the solver's (:meth:`GaitSolution.is_walk`): a flight phase's
+#: total vertical force [BW], the imposed speed's relative error.
 FLIGHT_BW = 0.05
-SUPPORT_TOLERANCE = 0.03
 SPEED_TOLERANCE = 0.01
 
 
@@ -255,7 +258,7 @@ def walk_problems(solution: GaitSolution, target_speed_m_s: float | None) -> tup
     both stance and swing, a flight phase, body weight not carried, speed off target."""
     problems = []
     w = solution.walk()
-    lo, hi = STANCE_RANGE
+    lo, hi = WALK_STANCE_RANGE
     for side in ("right", "left"):
         share = w[f"stance_{side}"]
         if not lo < share < hi:
@@ -270,7 +273,7 @@ def walk_problems(solution: GaitSolution, target_speed_m_s: float | None) -> tup
         k = int(np.argmin(total))
         pct = 100 * (cycle.time[k] - cycle.time[0]) / cycle.duration_s
         problems.append(f"a flight phase: {total.min():.2f} BW on the ground at {pct:.0f} %")
-    if abs(w["support"] - 1.0) > SUPPORT_TOLERANCE:
+    if abs(w["support"] - 1.0) > WALK_SUPPORT_TOLERANCE:
         problems.append(f"the feet carry {w['support']:.2f} body weights on average")
     if target_speed_m_s is not None:
         error = abs(solution.speed_m_s - target_speed_m_s) / target_speed_m_s

@@ -10,7 +10,7 @@ a two-objective study), ``importances.json`` / ``.png`` (Optuna's parameter impo
 only the re-solves solve.
 
 A trial's value depends on where its solve started, not only on its weights (two local
-optima of one weight vector can score overall R² 0.68 and 0.65). ``resolve.csv`` shows
+optima of one weight vector can score differently). ``resolve.csv`` shows
 that spread: each of the best few weight vectors solved cold from the reference walk and
 warm from the study's best solution, so that a user knows what "these weights" give.
 """
@@ -53,13 +53,11 @@ def _context(study: optuna.Study) -> StudyContext:
     return build_context(definition, {k: float(v) for k, v in scales.items()})
 
 
-def resolve_rows(study: optuna.Study, context: StudyContext, n: int) -> list[dict[str, Any]]:
-    """The best ``n`` weight vectors solved cold and warm from the best trial's gait."""
-    best = storage.ranked_walks(study)
-    if not best or n <= 0:
-        return []
-    artifact = storage.artifact_id(best[0].system_attrs, storage.SOLUTION_FILE)
-    start = WarmStart(storage.fetch_solution(study, artifact), best[0].number) if artifact else None
+def resolve_rows(
+    best: list[FrozenTrial], start: WarmStart | None, context: StudyContext, n: int
+) -> list[dict[str, Any]]:
+    """The first ``n`` of the ranked walks ``best`` solved cold and warm from ``start``
+    (the best trial's gait)."""
     rows = []
     for t in best[:n]:
         for label in RESOLVE_STARTS:
@@ -139,12 +137,14 @@ def write_report(study: optuna.Study, out: Path, resolve: int = 3) -> list[Path]
     path.write_text(json.dumps(summary, indent=1, allow_nan=False))
     written.append(path)
     written.append(_write_csv(out / "trials.csv", study.trials_dataframe().to_dict("records")))
+    start: WarmStart | None = None
     if best:
         artifact = storage.artifact_id(best[0].system_attrs, storage.SOLUTION_FILE)
         if artifact is not None:
             from tuner.evaluation import evaluate
 
             solution = storage.fetch_solution(study, artifact)
+            start = WarmStart(solution, best[0].number)
             metrics = evaluate(solution.cycle, context.normative)
             table = metrics.table()
             written.append(out / "best_metrics.csv")
@@ -173,7 +173,7 @@ def write_report(study: optuna.Study, out: Path, resolve: int = 3) -> list[Path]
                 written.append(
                     _figure_of(ovm.plot_param_importances(study), out / "importances.png")
                 )
-    rows = resolve_rows(study, context, resolve)
+    rows = resolve_rows(best, start, context, resolve) if resolve > 0 else []
     if rows:
         written.append(_write_csv(out / "resolve.csv", rows))
         spread: dict[int, list[float]] = {}
@@ -220,7 +220,13 @@ def cli_dashboard(args: Any) -> int:
     print(
         f"optuna-dashboard on http://{args.host}:{args.port}/ (artifacts in {folder})", flush=True
     )
-    run_server(
-        backend, host=args.host, port=args.port, artifact_store=FileSystemArtifactStore(folder)
-    )
+    try:
+        run_server(
+            backend, host=args.host, port=args.port, artifact_store=FileSystemArtifactStore(folder)
+        )
+    except OSError as exc:
+        # A port in use, an address not of this machine: the server never started.
+        raise ValueError(
+            f"--host {args.host} --port {args.port}: cannot serve there ({exc.strerror})"
+        ) from None
     return 0

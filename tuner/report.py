@@ -78,7 +78,8 @@ def resolve_rows(
     return rows
 
 
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> Path:
+def write_csv(path: Path, rows: list[dict[str, Any]]) -> Path:
+    """Rows as CSV, the columns in their first appearance's order."""
     keys: list[str] = []
     for row in rows:
         keys += [k for k in row if k not in keys]
@@ -87,6 +88,34 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> Path:
         writer.writeheader()
         writer.writerows(rows)
     return path
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, float):
+        return (
+            "–"
+            if not math.isfinite(value)
+            else f"{value:.3g}"
+            if abs(value) < 1e4
+            else f"{value:.0f}"
+        )
+    return "" if value is None else str(value)
+
+
+def markdown_table(rows: list[dict[str, Any]], columns: list[str] | None = None) -> str:
+    """Rows as a GitHub Markdown table (floats to three significant digits)."""
+    keys = columns or [k for row in rows for k in row]
+    keys = list(dict.fromkeys(keys))
+    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    lines += ["| " + " | ".join(_cell(row.get(k)) for k in keys) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def write_table(stem: Path, rows: list[dict[str, Any]], title: str) -> list[Path]:
+    """``stem.csv`` (every digit) and ``stem.md`` (a titled table to read)."""
+    md = stem.with_suffix(".md")
+    md.write_text(f"# {title}\n\n" + markdown_table(rows), encoding="utf-8")
+    return [write_csv(stem.with_suffix(".csv"), rows), md]
 
 
 def _figure_of(plot: Any, path: Path) -> Path:
@@ -136,7 +165,7 @@ def write_report(study: optuna.Study, out: Path, resolve: int = 3) -> list[Path]
     path = out / "summary.json"
     path.write_text(json.dumps(summary, indent=1, allow_nan=False))
     written.append(path)
-    written.append(_write_csv(out / "trials.csv", study.trials_dataframe().to_dict("records")))
+    written.append(write_csv(out / "trials.csv", study.trials_dataframe().to_dict("records")))
     start: WarmStart | None = None
     if best:
         artifact = storage.artifact_id(best[0].system_attrs, storage.SOLUTION_FILE)
@@ -175,7 +204,7 @@ def write_report(study: optuna.Study, out: Path, resolve: int = 3) -> list[Path]
                 )
     rows = resolve_rows(best, start, context, resolve) if resolve > 0 else []
     if rows:
-        written.append(_write_csv(out / "resolve.csv", rows))
+        written.append(write_csv(out / "resolve.csv", rows))
         spread: dict[int, list[float]] = {}
         for row in rows:
             spread.setdefault(row["trial"], [row["stored_r2"]]).append(row["r2_overall"])

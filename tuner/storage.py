@@ -76,6 +76,10 @@ WORKER_ATTR = "gaittune:worker"
 #: 8601), or when no worker can run it (why); workers read both before each trial.
 CANCELLED_ATTR = "gaittune:cancelled"
 FAILED_ATTR = "gaittune:failed"
+#: A study whose trials a protocol's script runs with the weights it chooses (the
+#: stepwise reproduction, ``studies/stepwise.py``), named by the protocol: workers
+#: leave it alone.
+PROTOCOL_ATTR = "gaittune:protocol"
 #: A single solve submitted as a job is a study of one trial (see :func:`create_job`),
 #: marked with its request.
 JOB_ATTR = "gaittune:job"

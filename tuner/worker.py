@@ -269,13 +269,21 @@ def warm_start(
 
 
 def make_objective(
-    study: optuna.Study, context: StudyContext, weights: Mapping[str, float] | None = None
+    study: optuna.Study,
+    context: StudyContext,
+    weights: Mapping[str, float] | None = None,
+    start: Callable[[Mapping[str, float]], WarmStart | None] | None = None,
 ) -> Callable[[optuna.Trial], float | tuple[float, ...]]:
     """The Optuna objective of a study: the trial contract (:func:`run_trial`) with its
     warm start from the storage, its attributes, artifacts and constraint recorded.
 
-    ``weights``: a job's fixed weights (else each trial samples its own)."""
+    ``weights``: a job's or a protocol's fixed normalised weights (else each trial
+    samples its own). ``start``: the warm start for a trial's solver weights (default
+    :func:`warm_start`, the study's best-scoring solved gait; a protocol that prescribes
+    its starts gives its own, ``None`` for a cold solve)."""
     definition = context.definition
+    if start is None:
+        start = functools.partial(warm_start, study, context)
 
     def objective(trial: optuna.Trial) -> float | tuple[float, ...]:
         if budget_rank(study, trial) >= storage.effective_budget(study, definition):
@@ -284,8 +292,8 @@ def make_objective(
             raise optuna.TrialPruned(f"trial {trial.number}: the study's budget is met")
         storage.set_trial_system_attr(trial, storage.WORKER_ATTR, worker_id())
         normalised = space.suggest(trial, definition) if weights is None else dict(weights)
-        start = warm_start(study, context, space.solver_weights(normalised, context.scales))
-        outcome = run_trial(context, normalised, start)
+        warm = start(space.solver_weights(normalised, context.scales))
+        outcome = run_trial(context, normalised, warm)
         for key, value in trial_attrs(outcome).items():
             trial.set_user_attr(key, value)
         # Peak resident memory of this worker so far: flat over a study when nothing
@@ -531,6 +539,9 @@ def runnable(backend: optuna.storages.BaseStorage) -> list[str]:
             continue
         if storage.CANCELLED_ATTR in attrs or storage.FAILED_ATTR in attrs:
             continue
+        if storage.PROTOCOL_ATTR in attrs:
+            # A protocol's script chooses every trial's weights: nothing to sample.
+            continue
         study_id = s._study_id
         if backend.get_n_trials(study_id, TrialState.COMPLETE) >= int(
             attrs[storage.DEFINITION_ATTR]["trials"]
@@ -615,14 +626,22 @@ def fail_dead_local_trials(study: optuna.Study, backend: optuna.storages.BaseSto
     heartbeats do on an RDB."""
     if isinstance(backend, optuna.storages.RDBStorage):
         return
-    host = socket.gethostname()
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
-        owner = str(t.system_attrs.get(storage.WORKER_ATTR, ""))
-        name, _, pid = owner.rpartition(":")
-        if name == host and pid.isdigit() and _dead(int(pid)):
-            log.warning("trial %d: its worker %s has ended; retrying it", t.number, owner)
+        if ended_here(t):
+            log.warning(
+                "trial %d: its worker %s has ended; retrying it",
+                t.number,
+                t.system_attrs[storage.WORKER_ATTR],
+            )
             study.tell(t.number, state=TrialState.FAIL)
             storage.retry_stale_trial(study, t)
+
+
+def ended_here(trial: optuna.trial.FrozenTrial) -> bool:
+    """Whether a running trial's worker was a process of this host that has ended."""
+    owner = str(trial.system_attrs.get(storage.WORKER_ATTR, ""))
+    name, _, pid = owner.rpartition(":")
+    return name == socket.gethostname() and pid.isdigit() and _dead(int(pid))
 
 
 # --- several workers ------------------------------------------------------------------

@@ -315,28 +315,40 @@ def load(path: str | Path) -> GaitCycle:
     """
     path = Path(path)
     with open_npz(path, "gait cycle") as data:
-        keys = set(data.files)
-        needed = {f.name for f in fields(GaitCycle)} | {"format_version"}
-        missing = sorted(needed - keys)
-        if missing:
-            raise ValueError(f"{path}: missing key(s) {', '.join(missing)}")
-        version = int(data["format_version"])
-        if version != NPZ_FORMAT_VERSION:
-            raise ValueError(f"{path}: format_version {version}, expected {NPZ_FORMAT_VERSION}")
-        return GaitCycle(
-            time=data["time"],
-            coordinates=data["coordinates"],
-            coordinate_names=tuple(str(s) for s in data["coordinate_names"]),
-            speeds=data["speeds"],
-            grf_right=data["grf_right"],
-            grf_left=data["grf_left"],
-            joint_moments=data["joint_moments"],
-            excitations=data["excitations"],
-            muscle_names=tuple(str(s) for s in data["muscle_names"]),
-            body_mass_kg=float(data["body_mass_kg"]),
-            speed_m_s=float(data["speed_m_s"]),
-            half_cycle=bool(data["half_cycle"]),
-        )
+        return _read_cycle(data, path)
+
+
+def _read_cycle(data: np.lib.npyio.NpzFile, path: Path) -> GaitCycle:
+    """The :class:`GaitCycle` in an open archive, for the loaders that read more from the
+    same archive (one open of the file each).
+
+    Raises
+    ------
+    ValueError
+        Wrong format version or missing keys.
+    """
+    keys = set(data.files)
+    needed = {f.name for f in fields(GaitCycle)} | {"format_version"}
+    missing = sorted(needed - keys)
+    if missing:
+        raise ValueError(f"{path}: missing key(s) {', '.join(missing)}")
+    version = int(data["format_version"])
+    if version != NPZ_FORMAT_VERSION:
+        raise ValueError(f"{path}: format_version {version}, expected {NPZ_FORMAT_VERSION}")
+    return GaitCycle(
+        time=data["time"],
+        coordinates=data["coordinates"],
+        coordinate_names=tuple(str(s) for s in data["coordinate_names"]),
+        speeds=data["speeds"],
+        grf_right=data["grf_right"],
+        grf_left=data["grf_left"],
+        joint_moments=data["joint_moments"],
+        excitations=data["excitations"],
+        muscle_names=tuple(str(s) for s in data["muscle_names"]),
+        body_mass_kg=float(data["body_mass_kg"]),
+        speed_m_s=float(data["speed_m_s"]),
+        half_cycle=bool(data["half_cycle"]),
+    )
 
 
 #: What makes a gait a walk: each foot's stance fraction of the cycle, and how far the
@@ -560,19 +572,28 @@ def save_solution(solution: GaitSolution, path: str | Path) -> Path:
     return _write_npz(path, payload)
 
 
-def recorded_at_bounds(path: str | Path) -> tuple[str, ...]:
-    """The variables a solution file records as pinned at their bounds (empty for a
-    bare gait cycle, which records none).
+def load_with_at_bounds(path: str | Path) -> tuple[GaitCycle, tuple[str, ...]]:
+    """Read the :class:`GaitCycle` in a gait cycle or solution file and the variables it
+    records as pinned at their bounds (none for a bare gait cycle, which records none).
+
+    Returns
+    -------
+    cycle : GaitCycle
+        As :func:`load` reads it.
+    at_bounds : tuple of str
+        :attr:`GaitSolution.at_bounds` as saved, empty for a bare gait cycle.
 
     Raises
     ------
     ValueError
-        Not an ``.npz`` archive (:func:`open_npz`).
+        As :func:`load`.
     """
-    with open_npz(Path(path), "solution") as data:
+    path = Path(path)
+    with open_npz(path, "gait cycle") as data:
+        cycle = _read_cycle(data, path)
         if "solution_json" not in data.files:
-            return ()
-        return tuple(json.loads(str(data["solution_json"])).get("at_bounds", ()))
+            return cycle, ()
+        return cycle, tuple(json.loads(str(data["solution_json"])).get("at_bounds", ()))
 
 
 def load_solution(path: str | Path) -> GaitSolution:
@@ -583,8 +604,9 @@ def load_solution(path: str | Path) -> GaitSolution:
     ValueError
         Not a solution file (a bare gait cycle, a wrong version, missing keys).
     """
-    cycle = load(path)
-    with open_npz(Path(path), "solution") as data:
+    # The cycle is read first, so a file that holds no gait cycle is told as load() tells it.
+    with open_npz(Path(path), "gait cycle") as data:
+        cycle = _read_cycle(data, Path(path))
         if "solution_json" not in data.files:
             raise ValueError(f"{path} holds a gait cycle, not a solution")
         if "solution_format_version" not in data.files:

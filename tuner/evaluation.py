@@ -29,7 +29,7 @@ import sys
 from collections.abc import Mapping
 from pathlib import Path
 
-from solver.solution import STANDARD_GRAVITY, load, recorded_at_bounds
+from solver.solution import STANDARD_GRAVITY, load_with_at_bounds
 from tuner.conventions import (
     ANGLE_MAP,
     EXCITATION_MAP,
@@ -106,11 +106,12 @@ __all__ = [
 def cli_evaluate(args: argparse.Namespace) -> int:
     """``gaittune evaluate SOLUTION [--normative NAME|FILE] [--plot FILE] [--json]``.
 
-    Loads a :class:`~solver.solution.GaitCycle` ``.npz`` (a half cycle is assembled),
+    Loads a :class:`~solver.solution.GaitCycle` ``.npz`` or a solution file (a half cycle
+    is assembled), warns on stderr of each variable a solution records pinned at a bound,
     prints the metric table (or, with ``--json``, the flat dict) and optionally writes the
     figure. Bad input raises :class:`ValueError`, which the CLI turns into exit code 2.
     """
-    cycle = load(args.solution)
+    cycle, at_bounds = load_with_at_bounds(args.solution)
     normative = load_normative(args.normative)
     if args.plot is not None and Path(args.plot).suffix.lower() not in PLOT_SUFFIXES:
         raise ValueError(f"--plot must end in {' or '.join(PLOT_SUFFIXES)}: {args.plot}")
@@ -120,7 +121,7 @@ def cli_evaluate(args: argparse.Namespace) -> int:
         raise ValueError(f"{args.solution}: not a walk: {exc}") from None
     # The optimum of a pinned variable is the bound's, not the criteria's: said before the
     # scores it shaped (on stderr, so that --json stays parseable).
-    for pinned in recorded_at_bounds(args.solution):
+    for pinned in at_bounds:
         print(f"warning: {args.solution}: {pinned}", file=sys.stderr)
     if args.json:
         flat: Mapping[str, float] = metrics.as_flat_dict()

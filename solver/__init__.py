@@ -1,9 +1,9 @@
 """The inner problem: the planar musculoskeletal model and the gait predictor.
 
 IPOPT's linear algebra (MUMPS on CasADi's OpenBLAS) is small and sparse here; OpenBLAS's
-threads only add spin-waiting (measured: 9.7 s → 6.5 s for one 25-interval solve, with a
-second process on the other core). One thread per process, unless the user says
-otherwise; parallelism comes from running several workers.
+threads only add spin-waiting, which slows a solve down when another process holds the
+other cores. One thread per process, unless the user says otherwise; parallelism comes
+from running several workers.
 """
 
 import os

@@ -39,7 +39,7 @@ def _write_table(
         "\t".join(header),
     ]
     # 17 significant digits: every float64 round-trips, so OpenSim reads the solution's
-    # own numbers (with 10, its inverse dynamics missed the joint moments by 2e-7 N·m).
+    # own numbers (rounded states would move its inverse dynamics off the joint moments).
     lines += ["\t".join(f"{v:.17g}" for v in row) for row in data]
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -82,7 +82,7 @@ def floor_point_x(px: np.ndarray, py: np.ndarray, fx: np.ndarray, fy: np.ndarray
 
     Mz = Σ (px·fy − py·fx) = x·Σfy: the planar centre of pressure. The force-weighted mean
     of px alone drops the −py·fx term, and the spheres' application points sit below the
-    floor, by up to 11 mm in walking.
+    floor in stance (by half the sphere's indentation).
     """
     return np.asarray(np.sum(px * fy - py * fx, axis=0) / np.sum(fy, axis=0))
 

@@ -30,9 +30,10 @@ PELVIS = ("pelvis_tilt", "pelvis_tx", "pelvis_ty")
 
 @pytest.fixture(scope="module")
 def tight() -> tuple[BuiltProblem, GaitSolution]:
-    """A coarse walk whose dynamics hold to ~1e-10 N·m: the default constraint tolerance
-    (1e-4, scaled) leaves inverse-dynamics residuals up to 2e-3 N·m or N, which the joint
-    moments do not contain; a warm re-solve at 1e-10 removes them in a few iterations."""
+    """A coarse walk whose dynamics hold to a constraint tolerance of 1e-10: the default
+    tolerance (1e-4, scaled) leaves inverse-dynamics residuals that the joint moments do
+    not contain and OpenSim's inverse dynamics would count as moment errors; a warm
+    re-solve at 1e-10 removes them in a few iterations."""
     problem = get_problem(ProblemConfig(intervals=MESH))
     guess = guesses.from_kinematics(problem, kinematic_curves(load_normative()), SPEED)
     cold = solve(problem, {"muscle_activity": 1.0}, guess, SPEED)

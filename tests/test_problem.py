@@ -99,9 +99,10 @@ def test_periodicity_and_symmetry(problem: BuiltProblem, cold: GaitSolution) -> 
 
 
 def test_warm_start_cuts_iterations(problem: BuiltProblem, cold: GaitSolution) -> None:
-    # A small step from the cold solution's weights (at 0.02, since pelvis tilt's range
-    # widened, that solution's lumbar swings between its bounds and the warm start no
-    # longer converges at this coarse mesh: a tuner's trial falls back to a cold solve).
+    # A small step from the cold solution's weights: since pelvis tilt's range widened, a
+    # larger head_stability weight swings that solution's lumbar between its bounds and the
+    # warm start no longer converges at this coarse mesh (a tuner's trial then falls back
+    # to a cold solve).
     new = {"muscle_activity": 1.0, "head_stability": 0.005}
     from_scratch = solve(
         problem,

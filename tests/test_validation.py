@@ -58,9 +58,9 @@ def test_validate_command_runs_the_papers_problem_with_both_schemes_and_meshes(
         ("hermite_simpson", 12, "refined"),
     ]
     assert all(r["status"] == "Solve_Succeeded" for r in rows)
-    # Hermite–Simpson's local error is of higher order: smaller on the same mesh (by how
-    # much at 12 intervals depends on the solution: a factor 0.36 before pelvis tilt's
-    # range was widened, 0.64 after).
+    # Hermite–Simpson's local error is of higher order: smaller on the same mesh. By how
+    # much at 12 intervals depends on the solution (it moved when pelvis tilt's range was
+    # widened), so the bound asks only for a clear margin.
     assert rows[2]["per_interval_difference"] < 0.8 * rows[0]["per_interval_difference"]
     assert "constraint violation ≤ 1e-06" in out
 

@@ -249,9 +249,9 @@ class StudyDefinition(ProblemDefinition):
         if self.objective != "both" and self.sampler in MULTI_OBJECTIVE_SAMPLERS:
             raise ValueError(f"sampler: {self.sampler} needs objective 'both'")
         if "tracking" in chosen and self.tracking_normative is None:
-            # Tracking the set that scores the gait is circular (overall R² 0.79 for
-            # tracking alone): the targets must be named, and may equal the set only
-            # when asked for.
+            # Tracking the set that scores the gait is circular (the score then rewards
+            # copying the targets, not predicting a gait): the targets must be named, and
+            # may equal the set only when asked for.
             raise ValueError(
                 "tracking_normative: the tracking criterion needs its target set named "
                 "(tracking the scoring set itself is circular; name it to do so anyway)"

@@ -25,8 +25,8 @@ DEFAULT_THRESHOLD_BW = 0.02
 
 #: Peak vertical GRF a contact must reach to count as stance [BW] (hysteresis). A stance
 #: foot bears the body weight (≈ 1 BW in single support; the normative vertical GRF peaks
-#: near 1.1 BW), a swing foot grazing the ground a few hundredths (issue 11: 0.03 BW, which
-#: moved the cycle start with the old first-rise-above-threshold rule). 0.2 BW is four
+#: near 1.1 BW), a swing foot grazing the ground a few hundredths (issue 11's graze moved
+#: the cycle start with the old first-rise-above-threshold rule). 0.2 BW is four
 #: times the highest contact threshold in use (0.05 BW, the walk check of
 #: :mod:`solver.solution`) and far below any stance peak. A load rather than a minimum
 #: duration: how long a graze stays above the threshold depends on the threshold, and a

@@ -22,7 +22,6 @@ impact=8.81e-5,knee_ligament=160.8 \\
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import time
 from pathlib import Path
@@ -30,12 +29,12 @@ from typing import Any
 
 import numpy as np
 from heel_strike import HEELS, Variant, modified_model
-from provenance import git_commit
+from records import vertical_grf_peak_bw, write_record
 
 from solver import guess as guesses
 from solver.model import model_file
 from solver.problem import ProblemConfig, get_problem, solve
-from solver.solution import STANDARD_GRAVITY, GaitSolution
+from solver.solution import GaitSolution
 from tuner.evaluation import NotAWalkError, evaluate, predicted_curves
 from tuner.inner import parse_weights
 from tuner.normative import load_normative
@@ -49,13 +48,10 @@ def ankle_figures(solution: GaitSolution) -> dict[str, Any]:
     not walk)."""
     normative = load_normative()
     cycle = solution.cycle
-    weight = cycle.body_mass_kg * STANDARD_GRAVITY
     row: dict[str, Any] = {
         "success": solution.success,
         "iterations": solution.iterations,
-        "grf_vertical_peak_bw": float(
-            max(cycle.grf_right[:, 1].max(), cycle.grf_left[:, 1].max()) / weight
-        ),
+        "grf_vertical_peak_bw": vertical_grf_peak_bw(cycle),
         "pelvis_height_range_cm": float(
             100 * np.ptp(cycle.coordinates[:, cycle.coordinate_index("pelvis_ty")])
         ),
@@ -135,15 +131,15 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     print(f"wall time {wall:.0f} s")
     if args.json is not None:
-        result = {
-            "commit": git_commit(),
-            "mesh": args.mesh,
-            "model": args.model,
-            "speed_m_s": SPEED_M_S,
-            "wall_time_s": wall,
-            "rows": rows,
-        }
-        args.json.write_text(json.dumps(result, indent=1, allow_nan=False) + "\n")
+        write_record(
+            args.json,
+            "rows",
+            rows,
+            mesh=args.mesh,
+            model=args.model,
+            speed_m_s=SPEED_M_S,
+            wall_time_s=wall,
+        )
     return 0
 
 

@@ -26,18 +26,16 @@ over the normative bands (``--figure``).
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from provenance import git_commit
+from records import braking_grf_peak_bw, vertical_grf_peak_bw, write_record
 
 from solver.criteria import CRITERIA
 from tuner.definition import parse_definition
-from tuner.evaluation import STANDARD_GRAVITY, plot_evaluation
+from tuner.evaluation import plot_evaluation
 from tuner.inner import parse_weights
 from tuner.objective import StudyContext, TrialOutcome, build_context, run_trial
 
@@ -78,12 +76,10 @@ def record(label: str, outcome: TrialOutcome) -> dict[str, Any]:
         "wall_time_s": outcome.wall_time_s,
     }
     if s is not None:
-        weight_n = s.cycle.body_mass_kg * STANDARD_GRAVITY
-        grf = np.hstack([s.cycle.grf_right, s.cycle.grf_left])
         row.update(
             criteria=dict(s.criteria),
-            grf_vertical_peak_bw=float(grf[:, [1, 3]].max() / weight_n),
-            grf_braking_peak_bw=float(grf[:, [0, 2]].min() / weight_n),
+            grf_vertical_peak_bw=vertical_grf_peak_bw(s.cycle),
+            grf_braking_peak_bw=braking_grf_peak_bw(s.cycle),
             stride_length_m=s.stride_length_m,
             at_bounds=list(s.at_bounds),
         )
@@ -190,17 +186,17 @@ def main(argv: list[str] | None = None) -> int:
         plot_evaluation(outcome.solution.cycle, ctx.normative, outcome.metrics, args.figure)
         print(f"figure of {best[1]} in {args.figure}")
     if args.json is not None:
-        result = {
-            "commit": git_commit(),
-            "mesh": args.mesh,
-            "model": args.model,
-            "speed_m_s": ctx.speed_m_s,
-            "normative": ctx.normative.name,
-            "scales": scales,
-            "wall_time_s": wall,
-            "solves": rows,
-        }
-        args.json.write_text(json.dumps(result, indent=1, allow_nan=False) + "\n")
+        write_record(
+            args.json,
+            "solves",
+            rows,
+            mesh=args.mesh,
+            model=args.model,
+            speed_m_s=ctx.speed_m_s,
+            wall_time_s=wall,
+            normative=ctx.normative.name,
+            scales=scales,
+        )
     return 0
 
 

@@ -1,0 +1,74 @@
+"""What the solving studies record of a run: its gaits' GRF peaks and its JSON file.
+
+One definition of each, so that the figures of ``realism.py`` and ``ankle.py`` compare
+(the same peak, in the same body weights) and their files share one layout.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from provenance import git_commit
+
+from solver.solution import STANDARD_GRAVITY, FloatArray, GaitCycle
+
+
+def _both_feet_bw(cycle: GaitCycle, column: int) -> FloatArray:
+    """One GRF component of both feet over the cycle [BW], (N, 2): right, left."""
+    weight = cycle.body_mass_kg * STANDARD_GRAVITY
+    return np.column_stack([cycle.grf_right[:, column], cycle.grf_left[:, column]]) / weight
+
+
+def vertical_grf_peak_bw(cycle: GaitCycle) -> float:
+    """The highest vertical GRF of either foot over the cycle [BW]."""
+    return float(_both_feet_bw(cycle, 1).max())
+
+
+def braking_grf_peak_bw(cycle: GaitCycle) -> float:
+    """The strongest braking (most negative anterior) GRF of either foot over the cycle
+    [BW]."""
+    return float(_both_feet_bw(cycle, 0).min())
+
+
+def write_record(
+    path: Path,
+    rows_key: str,
+    rows: Sequence[Mapping[str, Any]],
+    *,
+    mesh: int,
+    model: str,
+    speed_m_s: float,
+    wall_time_s: float,
+    **context: Any,
+) -> None:
+    """Write a study's run as JSON: the commit (:func:`provenance.git_commit`), the problem
+    it solved, the script's own ``context``, the wall time, then its per-solve ``rows``.
+
+    Parameters
+    ----------
+    path : the file written.
+    rows_key : the key of the rows (each script keeps its own, which its readers know).
+    rows : one record per solve.
+    mesh, model, speed_m_s : the problem solved: intervals, model name, speed [m/s].
+    wall_time_s : the whole run's wall time [s].
+    **context : further keys, in the order given, between the problem and the wall time.
+
+    Raises
+    ------
+    ValueError
+        A NaN or infinity in the record (strict JSON has none).
+    """
+    record = {
+        "commit": git_commit(),
+        "mesh": mesh,
+        "model": model,
+        "speed_m_s": speed_m_s,
+        **context,
+        "wall_time_s": wall_time_s,
+        rows_key: list(rows),
+    }
+    path.write_text(json.dumps(record, indent=1, allow_nan=False) + "\n")

@@ -42,7 +42,9 @@ class NodeLayout:
     n_act: int
 
 
-def layout(model: Model) -> NodeLayout:
+def node_layout(model: Model) -> NodeLayout:
+    """The sizes of :func:`node_function`'s inputs for ``model``: its coordinates, muscles
+    and actuators."""
     return NodeLayout(len(model.coordinates), len(model.muscles), len(model.actuators))
 
 
@@ -82,7 +84,7 @@ def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Fun
     muscle_force : [n_m] tendon forces [N].
     actuator_power : [n_act] mechanical power of each actuator, τ·q̇ [W].
     """
-    lay = layout(model)
+    lay = node_layout(model)
     rate_fn = metabolics.metabolic_model(metabolic_model)
     q = ca.SX.sym("q", lay.n_q)
     qdot = ca.SX.sym("qdot", lay.n_q)

@@ -26,7 +26,7 @@ import numpy as np
 
 from solver import criteria
 from solver.model import Model
-from solver.node import layout, node_function
+from solver.node import node_function, node_layout
 
 #: Parts of ψ, in order: T·ẋ over the state scales (defects), the scaled inverse-dynamics
 #: residual, each sphere's gap [m], each criterion's contribution at the point (its value
@@ -98,7 +98,7 @@ def point_kernel(
     effort_scale : τ_max of each actuator [N·m] (its effort is τ/τ_max).
     n_track : length of the tracked vector (GRF in body weights, q, e).
     """
-    lay = layout(model)
+    lay = node_layout(model)
     nq, nm, na = lay.n_q, lay.n_m, lay.n_act
     n_x, n_u = len(x_scale), len(u_scale)
     node = node_function(model, metabolic_model)

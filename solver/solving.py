@@ -15,7 +15,7 @@ from solver import criteria
 from solver.bounds import check_speed
 from solver.config import DEFAULT_SPEED_M_S, config_dict
 from solver.diagnostics import at_bounds, violations
-from solver.node import layout as node_layout
+from solver.node import node_layout
 from solver.sides import mirror_indices
 from solver.solution import Attempt, GaitCycle, GaitSolution, assemble_full_cycle, code_version
 

@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from solver.node import layout
+from solver.node import node_layout
 from solver.problem import BuiltProblem
 from solver.solution import GaitSolution
 
@@ -47,7 +47,7 @@ class ValidationResult:
 
 def forward_dynamics_function(problem: BuiltProblem) -> ca.Function:
     """Named Function ``forward(x, u) -> xdot`` with x = (q, q̇, a), u = (e, τ_act)."""
-    lay = layout(problem.model)
+    lay = node_layout(problem.model)
     nq, nm, na = lay.n_q, lay.n_m, lay.n_act
     x = ca.SX.sym("x", 2 * nq + nm)
     u = ca.SX.sym("u", nm + na)
@@ -98,7 +98,7 @@ def validate(
     through node, midpoint and node for Hermite–Simpson. Integrator: SciPy's Radau
     (implicit, variable step) for the stiff contact.
     """
-    lay = layout(problem.model)
+    lay = node_layout(problem.model)
     nm, na = lay.n_m, lay.n_act
     duration, _, x, u = problem.unpack(solution.variables, solution.speed_m_s)
     t = problem.transcription.tau * duration

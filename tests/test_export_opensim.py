@@ -16,7 +16,7 @@ from solver import guess as guesses
 from solver.check import DEFAULT_OSIM_PATH
 from solver.check_kinematics import exported_inverse_dynamics
 from solver.export import export_grf, export_states
-from solver.node import layout
+from solver.node import node_layout
 from solver.problem import BuiltProblem, ProblemConfig, evaluate_points, get_problem, solve
 from solver.sides import mirror_indices
 from solver.solution import GaitSolution
@@ -58,7 +58,7 @@ def test_opensim_inverse_dynamics_of_the_exports_gives_the_joint_moments(
     problem, solution = tight
     model = problem.model
     _, _, x, u = problem.unpack(solution.variables, SPEED)
-    lay = layout(model)
+    lay = node_layout(model)
     qddot = _full_cycle(problem, u[lay.n_m + lay.n_act :])
     residual = _full_cycle(problem, evaluate_points(problem, x, u)["residual"])
     states = export_states(model, solution, tmp_path / "states.sto")

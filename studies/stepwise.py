@@ -545,7 +545,7 @@ def write_outputs(
     plot_evaluation(solution.cycle, protocol.context.normative, metrics, out / "final_gait.png")
     solves = [*singles.values(), *(r for s in steps for r in s.tried), tracking]
     summary = {
-        "commit": git_commit(),
+        "commit": args.commit,
         "date": time.strftime("%Y-%m-%d"),
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
         "study": args.study,
@@ -576,6 +576,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", stream=sys.stdout)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     args = parse_args(argv)
+    # The code the run starts with (the tree may change while it runs).
+    args.commit = git_commit()
     summary = run(args)
     final = summary["final"]
     print(f"\nfinal: {final['weights']}")

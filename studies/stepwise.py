@@ -19,10 +19,11 @@ kept, matched by their weights):
    powers excluded, as in the paper).
 
 Normalisation: the paper's (each criterion's value alone), except where that value is
-the criterion's floor: ``head_stability`` alone glides the head (value ≈ 0), and
-``knee_ligament``'s minimum is zero (the paper left it unnormalised). Those two are
-normalised by their value in the ``cot``-alone walk, the tuner's default reference walk
-(the realism issue's choice, README "The optimum's realism"); the tables say which.
+the criterion's floor, ≈ 0: ``head_stability`` alone glides the head, ``impact`` alone
+can all but remove the yank it measures, and ``knee_ligament``'s minimum is zero (the
+paper left it unnormalised). Those are normalised by their value in the ``cot``-alone
+walk, the tuner's default reference walk (the realism issue's choice, README "The
+optimum's realism"); the tables say which.
 
 Writes to ``--out``: ``singles`` (the paper's Fig. 2 as a table: R² and RMSE per
 category, stride, stance), ``steps`` (Fig. 5's numbers: every weighting tried, the kept

@@ -1,0 +1,190 @@
+"""The stepwise protocol (``studies/stepwise.py --quick``) and the bilevel search
+(``studies/bilevel.py``) end to end, as a user runs them: real solves at a coarse mesh,
+real worker processes, a real SQLite storage. Each script's choices are checked against
+the stored trials, recomputed here."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import optuna
+import pytest
+from optuna.trial import FrozenTrial, TrialState
+
+from solver.criteria import TYPICAL
+from tuner import storage
+from tuner.records import FailureClass
+from tuner.worker import SCALE_FLOOR
+
+ROOT = Path(__file__).resolve().parents[1]
+SINGLES = ("cot", "muscle_activity", "head_stability", "impact")
+QUICK_WEIGHTINGS = (0.3, 3.0)
+
+pytestmark = pytest.mark.slow
+
+
+def script(name: str, *args: str, timeout: float = 1500) -> subprocess.CompletedProcess[str]:
+    run = subprocess.run(
+        [sys.executable, str(ROOT / "studies" / name), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    assert run.returncode == 0, f"{name} failed:\n{run.stdout}\n{run.stderr}"
+    return run
+
+
+def trials_of(url: str, name: str) -> list[FrozenTrial]:
+    study = optuna.load_study(study_name=name, storage=storage.open_storage(url, must_exist=True))
+    return study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+
+
+def walks(t: FrozenTrial) -> bool:
+    return bool(t.user_attrs["failure_class"] == FailureClass.WALKS.value)
+
+
+def rows(path: Path) -> list[dict[str, Any]]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def stepwise(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    out = tmp_path_factory.mktemp("stepwise")
+    script("stepwise.py", "--quick", "--out", str(out))
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def stored(out: Path, summary: dict[str, Any]) -> dict[str, FrozenTrial]:
+    """The protocol's completed trials by their weights' label."""
+    trials = trials_of(f"sqlite:///{out / 'stepwise.db'}", summary["study"])
+    return {str(t.user_attrs["stepwise/label"]): t for t in trials}
+
+
+def test_stepwise_ranks_the_singles_by_their_stored_r2(
+    stepwise: tuple[Path, dict[str, Any]],
+) -> None:
+    out, summary = stepwise
+    trials = stored(out, summary)
+    r2 = {
+        c: trials[f"{c}=1"].user_attrs["r2/overall"] if walks(trials[f"{c}=1"]) else -math.inf
+        for c in SINGLES
+    }
+    assert summary["ranked_alone"] == sorted(SINGLES, key=lambda c: -r2[c])
+    # The paper's normalisation (the value alone), except where that value is ≈ 0 (the
+    # criterion's floor): then the cot walk's value. head_stability alone glides the head.
+    values = summary["normalising_values"]
+    assert values["head_stability"]["from"] == "cot walk"
+    for c in SINGLES:
+        alone = trials[f"{c}=1"].user_attrs[f"criterion/{c}"]
+        source = "alone" if alone > SCALE_FLOOR * TYPICAL[c] else "cot walk"
+        expected = alone if source == "alone" else trials["cot=1"].user_attrs[f"criterion/{c}"]
+        assert values[c] == {"value": pytest.approx(expected), "from": source}
+
+
+def test_each_step_keeps_the_best_mean_rank_and_starts_from_the_step_before(
+    stepwise: tuple[Path, dict[str, Any]],
+) -> None:
+    out, summary = stepwise
+    trials = stored(out, summary)
+    order = summary["ranked_alone"]
+    kept = trials[f"{order[0]}=1"]
+    steps = rows(out / "steps.csv")
+    for added in order[1:]:
+        tried = [r for r in steps if r["added"] == added]
+        base = {k.removeprefix("weight/"): v for k, v in kept.user_attrs.items()
+                if k.startswith("weight/")}  # fmt: skip
+        # Every weighting of the added criterion on top of the kept weights, each
+        # started from the kept step's gait.
+        assert sorted(float(trials[r["weights"]].user_attrs[f"weight/{added}"]) for r in tried) == [
+            pytest.approx(w) for w in QUICK_WEIGHTINGS
+        ]
+        for r in tried:
+            attrs = trials[r["weights"]].user_attrs
+            assert {k: attrs[f"weight/{k}"] for k in base} == pytest.approx(base)
+            assert attrs["warm_start/source_trial"] == kept.number
+        walking = [trials[r["weights"]] for r in tried if walks(trials[r["weights"]])]
+        assert walking, f"no weighting of {added} walks at the quick mesh"
+        by_r2 = sorted(walking, key=lambda t: -t.user_attrs["r2/overall"])
+        by_rmse = sorted(walking, key=lambda t: t.user_attrs["rmse_sd/overall"])
+        best = min(walking, key=lambda t: (by_r2.index(t) + by_rmse.index(t),
+                                           -t.user_attrs["r2/overall"]))  # fmt: skip
+        (chosen,) = [r for r in tried if r["kept"] == "True"]
+        assert chosen["weights"] == best.user_attrs["stepwise/label"]
+        kept = best
+    assert summary["final"]["weights"] == kept.user_attrs["stepwise/label"]
+
+
+def test_composition_is_the_final_gaits_weighted_criteria(
+    stepwise: tuple[Path, dict[str, Any]],
+) -> None:
+    out, summary = stepwise
+    final = stored(out, summary)[summary["final"]["weights"]].user_attrs
+    table = summary["composition"]
+    assert {r["criterion"] for r in table} >= set(SINGLES)
+    for r in table:
+        k = r["criterion"]
+        # The NLP's weight is the normalised weight over the normalising value.
+        assert final[f"solver_weight/{k}"] == pytest.approx(r["normalised weight"] / r["J_norm"])
+        assert r["weighted score"] == pytest.approx(
+            final[f"weight/{k}"] * final[f"criterion/{k}"] / r["J_norm"]
+        )
+    assert sum(r["share [%]"] for r in table) == pytest.approx(100)
+
+
+def test_tracking_is_the_ceiling_on_what_it_tracks(stepwise: tuple[Path, dict[str, Any]]) -> None:
+    out, summary = stepwise
+    combined, tracking = summary["ceiling"]
+    assert combined["cost function"].startswith("combined")
+    assert tracking["R² (GRF, angles, excitations)"] > combined["R² (GRF, angles, excitations)"]
+    assert tracking["RMSE (GRF, angles) [SD]"] < combined["RMSE (GRF, angles) [SD]"]
+    for name in ("steps.png", "final_gait.png", "singles.md", "composition.md", "tracking.md"):
+        assert (out / name).stat().st_size > 0
+
+
+def test_stepwise_resumes_without_solving_again(stepwise: tuple[Path, dict[str, Any]]) -> None:
+    out, summary = stepwise
+    before = {t.number for t in stored(out, summary).values()}
+    again = script("stepwise.py", "--quick", "--out", str(out))
+    assert {t.number for t in stored(out, summary).values()} == before
+    assert again.stdout.count("kept from trial") == summary["solves"]
+    assert json.loads((out / "summary.json").read_text())["final"] == summary["final"]
+
+
+def test_bilevel_reports_the_stored_runs_and_a_run_of_n_is_the_first_n(tmp_path: Path) -> None:
+    common = ["--mesh", "15", "--samplers", "tpe", "--seeds", "1", "--budget", "2"]
+    script("bilevel.py", *common, "--trials", "4", "--objective", "both", "--out",
+           str(tmp_path / "long"))  # fmt: skip
+    script("bilevel.py", *common, "--trials", "2", "--out", str(tmp_path / "short"))
+    name = "bilevel-gait2d-recommended-m15-tpe-s1"
+    long = trials_of(f"sqlite:///{tmp_path / 'long' / 'bilevel.db'}", name)
+    short = trials_of(f"sqlite:///{tmp_path / 'short' / 'bilevel.db'}", name)
+    # A seeded run with one worker proposes the same first points whatever its budget.
+    assert [t.params for t in sorted(long, key=lambda t: t.number)[:2]] == [
+        t.params for t in sorted(short, key=lambda t: t.number)
+    ]
+    summary = json.loads((tmp_path / "long" / "summary.json").read_text())
+    (run,) = summary["runs"]
+    values = [t.values[0] if walks(t) else 0.0 for t in sorted(long, key=lambda t: t.number)]
+    assert run["best R² at 2"] == pytest.approx(max(values[:2]))
+    assert run["best R² at 4"] == pytest.approx(max(values))
+    assert summary["best_so_far"]["tpe seed 1"] == pytest.approx(
+        [max(values[: i + 1]) for i in range(len(values))]
+    )
+    front = {p["trial"] for p in summary["pareto_front"]}
+    pareto = trials_of(f"sqlite:///{tmp_path / 'long' / 'bilevel.db'}", f"{name}-pareto")
+    scored = [t for t in pareto if walks(t)]
+    dominated = {
+        t.number
+        for t in scored
+        for o in scored
+        if o.values[0] >= t.values[0] and o.values[1] <= t.values[1] and o.values != t.values
+    }
+    assert front == {t.number for t in scored} - dominated
+    assert (tmp_path / "long" / "pareto.png").stat().st_size > 0

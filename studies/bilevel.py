@@ -160,11 +160,17 @@ def solver_weights_text(weights: Mapping[str, float]) -> str:
     return " ".join(f"{k}={weights[k]:.4g}" for k in CRITERIA if weights.get(k))
 
 
+def stepwise_weights(summary: Mapping[str, Any]) -> dict[str, float]:
+    """The NLP's weights of the stepwise protocol's final cost function (its normalised
+    weights over their normalising values)."""
+    scales = {k: v["value"] for k, v in summary["normalising_values"].items()}
+    return {k: w / scales[k] for k, w in summary["final"]["normalised_weights"].items()}
+
+
 def stepwise_row(summary: Mapping[str, Any]) -> dict[str, Any]:
     """The stepwise protocol's final result as a comparison row."""
     final = summary["final"]
-    scales = {k: v["value"] for k, v in summary["normalising_values"].items()}
-    weights = {k: w / scales[k] for k, w in final["normalised_weights"].items()}
+    weights = stepwise_weights(summary)
     attrs = {"r2/overall": final["R² overall"], "rmse_sd/overall": final["RMSE overall [SD]"]}
     attrs |= {f"r2/{c}": final.get(f"R² {c}", math.nan) for c in CATEGORIES}
     return {
@@ -219,13 +225,15 @@ def plot_pareto(study: optuna.Study, stepwise: Mapping[str, Any] | None, path: P
     walks = storage.ranked_walks(study)
     front = storage.best_walks(study)
     fig, ax = plt.subplots(figsize=(6, 4.5), constrained_layout=True)
-    ax.scatter([t.values[1] for t in walks], [t.values[0] for t in walks], s=12, c="0.6",
-               label="walks")  # fmt: skip
+    ax.scatter(
+        [t.values[1] for t in walks], [t.values[0] for t in walks], s=12, c="0.6", label="walks"
+    )
     pts = sorted((t.values[1], t.values[0]) for t in front)
     ax.plot(*zip(*pts, strict=True), "C3-o", ms=4, label="Pareto front")
     if stepwise is not None:
-        ax.plot(stepwise["RMSE overall [SD]"], stepwise["R² overall"], "k*", ms=12,
-                label="stepwise")  # fmt: skip
+        ax.plot(
+            stepwise["RMSE overall [SD]"], stepwise["R² overall"], "k*", ms=12, label="stepwise"
+        )
     ax.set_xlabel("overall RMSE [SD]")
     ax.set_ylabel("overall R²")
     ax.grid(alpha=0.3)
@@ -289,6 +297,7 @@ def report(runs: Sequence[Run], args: argparse.Namespace, wall_s: float) -> dict
     backend = storage.open_storage(args.storage, must_exist=True)
     stepwise = stepwise_row(args.summary) if args.summary else None
     curves: dict[Run, list[float]] = {}
+    best: dict[str, dict[str, Any]] = {}
     run_rows, comparison = [], [stepwise] if stepwise else []
     pareto = None
     for run in runs:
@@ -318,10 +327,20 @@ def report(runs: Sequence[Run], args: argparse.Namespace, wall_s: float) -> dict
             trial_row(f"{label}, first {args.budget}", args.budget, small),
             trial_row(f"{label}, all {len(trials)}", len(trials), full),
         ]
+        for key, trial in ((f"{label}, first {args.budget}", small), (label, full)):
+            if trial is not None:
+                best[key] = {
+                    "trial": trial.number,
+                    "r2": trial.values[0],
+                    "solver_weights": storage.prefixed(trial.user_attrs, "solver_weight/"),
+                }
     write_table(out / "runs", run_rows, "Each sampler and seed: best overall R²")
     write_table(out / "comparison", comparison, "Stepwise against the bilevel search")
-    written = [plot_best_so_far(curves, args.budget, stepwise and stepwise["R² overall"],
-                                out / "best_so_far.png")]  # fmt: skip
+    written = [
+        plot_best_so_far(
+            curves, args.budget, stepwise and stepwise["R² overall"], out / "best_so_far.png"
+        )
+    ]
     if pareto is not None:
         written.append(plot_pareto(pareto, stepwise, out / "pareto.png"))
     summary = {
@@ -337,6 +356,7 @@ def report(runs: Sequence[Run], args: argparse.Namespace, wall_s: float) -> dict
         "wall_time_s": wall_s,
         "runs": run_rows,
         "comparison": comparison,
+        "best": best,
         "best_so_far": {f"{r.sampler} seed {r.seed}": c for r, c in curves.items()},
         "pareto_front": (
             [

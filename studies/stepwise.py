@@ -500,9 +500,19 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     tracking = protocol.solve(0, {"tracking": 1.0}, None)
     wall_s = time.perf_counter() - t0
     return write_outputs(
-        args, protocol, singles, order, scales, sources, steps, path_labels, path,
-        tracking, knee_note, wall_s,
-    )  # fmt: skip
+        args,
+        protocol,
+        singles,
+        order,
+        scales,
+        sources,
+        steps,
+        path_labels,
+        path,
+        tracking,
+        knee_note,
+        wall_s,
+    )
 
 
 def write_outputs(

@@ -98,8 +98,11 @@ def test_each_step_keeps_the_best_mean_rank_and_starts_from_the_step_before(
     steps = rows(out / "steps.csv")
     for added in order[1:]:
         tried = [r for r in steps if r["added"] == added]
-        base = {k.removeprefix("weight/"): v for k, v in kept.user_attrs.items()
-                if k.startswith("weight/")}  # fmt: skip
+        base = {
+            k.removeprefix("weight/"): v
+            for k, v in kept.user_attrs.items()
+            if k.startswith("weight/")
+        }
         # Every weighting of the added criterion on top of the kept weights, each
         # started from the kept step's gait.
         assert sorted(float(trials[r["weights"]].user_attrs[f"weight/{added}"]) for r in tried) == [
@@ -113,8 +116,9 @@ def test_each_step_keeps_the_best_mean_rank_and_starts_from_the_step_before(
         assert walking, f"no weighting of {added} walks at the quick mesh"
         by_r2 = sorted(walking, key=lambda t: -t.user_attrs["r2/overall"])
         by_rmse = sorted(walking, key=lambda t: t.user_attrs["rmse_sd/overall"])
-        best = min(walking, key=lambda t: (by_r2.index(t) + by_rmse.index(t),
-                                           -t.user_attrs["r2/overall"]))  # fmt: skip
+        best = min(
+            walking, key=lambda t: (by_r2.index(t) + by_rmse.index(t), -t.user_attrs["r2/overall"])
+        )
         (chosen,) = [r for r in tried if r["kept"] == "True"]
         assert chosen["weights"] == best.user_attrs["stepwise/label"]
         kept = best
@@ -159,8 +163,16 @@ def test_stepwise_resumes_without_solving_again(stepwise: tuple[Path, dict[str, 
 
 def test_bilevel_reports_the_stored_runs_and_a_run_of_n_is_the_first_n(tmp_path: Path) -> None:
     common = ["--mesh", "15", "--samplers", "tpe", "--seeds", "1", "--budget", "2"]
-    script("bilevel.py", *common, "--trials", "4", "--objective", "both", "--out",
-           str(tmp_path / "long"))  # fmt: skip
+    script(
+        "bilevel.py",
+        *common,
+        "--trials",
+        "4",
+        "--objective",
+        "both",
+        "--out",
+        str(tmp_path / "long"),
+    )
     script("bilevel.py", *common, "--trials", "2", "--out", str(tmp_path / "short"))
     name = "bilevel-gait2d-recommended-m15-tpe-s1"
     long = trials_of(f"sqlite:///{tmp_path / 'long' / 'bilevel.db'}", name)

@@ -10,10 +10,11 @@ kept, matched by their weights):
    against the normative set and ranked by overall R².
 2. The best one with weight 1; the next added with each of the systematic weightings
    (:data:`WEIGHTINGS`), each normalised by the added criterion's value when optimised
-   alone; the weighting with the best mean rank of overall R² and overall RMSE is kept,
-   and the next criterion is added to it, warm-started from its solution; until all four
-   are in. ``knee_ligament`` is added the same way when the knee extends more than the
-   normative band (one SD below its most extended mean).
+   alone; the weighting with the best mean rank of overall R² and overall RMSE is kept
+   (``--select r2``: the best overall R²), and the next criterion is added to it,
+   warm-started from its solution; until all four are in. ``knee_ligament`` is added
+   the same way when the knee extends more than the normative band (one SD below its
+   most extended mean).
 3. The ``tracking`` ceiling (the paper's ExpTrack: tracking the scored set itself), and
    the combined function compared with it on GRF, angles and excitations (moments and
    powers excluded, as in the paper).
@@ -191,13 +192,23 @@ def result_of(trial: FrozenTrial, step: int) -> Result:
     )
 
 
-def select(results: Sequence[Result]) -> Result | None:
-    """The weighting with the best average of R² and RMSE (Veerkamp et al. 2021, §2.3):
-    the least sum of its rank by overall R² (descending) and by overall RMSE
-    (ascending), ties to the higher R²; ``None`` when none walks."""
+#: How a step keeps one weighting (``--select``): by the paper's "best average R² and
+#: RMSE", read as the least sum of the two ranks, or by overall R² alone (how the paper
+#: ranked the single criteria).
+SELECTIONS = ("rank", "r2")
+
+
+def select(results: Sequence[Result], by: str = "rank") -> Result | None:
+    """The weighting a step keeps (Veerkamp et al. 2021, §2.3), ``None`` when none walks.
+
+    ``rank``: the least sum of its rank by overall R² (descending) and by overall RMSE
+    (ascending), ties to the higher R². ``r2``: the highest overall R².
+    """
     walks = [r for r in results if r.walks]
     if not walks:
         return None
+    if by == "r2":
+        return max(walks, key=lambda r: r.r2)
     by_r2 = sorted(walks, key=lambda r: -r.r2)
     by_rmse = sorted(walks, key=lambda r: r.rmse)
     return min(walks, key=lambda r: (by_r2.index(r) + by_rmse.index(r), -r.r2))
@@ -310,10 +321,12 @@ def add_criterion(
     current: Result,
     added: str,
     weightings: Sequence[float],
+    by: str,
 ) -> Step:
-    """Add ``added`` to ``current``'s weights with each weighting, warm from its gait."""
+    """Add ``added`` to ``current``'s weights with each weighting, warm from its gait,
+    and keep one (:func:`select` ``by``)."""
     tried = tuple(protocol.solve(step, {**current.weights, added: w}, current) for w in weightings)
-    return Step(step, added, tried, select(tried))
+    return Step(step, added, tried, select(tried, by))
 
 
 def protocol_definition(args: argparse.Namespace, trials: int) -> StudyDefinition:
@@ -424,6 +437,12 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     parser.add_argument("--normative", default=DEFAULT_SET, choices=BUILTIN_SETS)
     parser.add_argument("--model", default="gait2d", choices=MODELS)
+    parser.add_argument(
+        "--select",
+        choices=SELECTIONS,
+        default="rank",
+        help="how a step keeps a weighting: least rank sum of R² and RMSE (default), or R²",
+    )
     parser.add_argument("--quick", action="store_true", help="coarse mesh, two weightings")
     args = parser.parse_args(argv)
     if args.mesh is None:
@@ -440,7 +459,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     if args.storage is None:
         args.storage = f"sqlite:///{(args.out / 'stepwise.db').resolve()}"
     if args.study is None:
-        args.study = f"stepwise-{args.model}-{args.normative}-m{args.mesh}"
+        # One study per selection rule: their budgets are counted apart.
+        rule = "" if args.select == "rank" else f"-{args.select}"
+        args.study = f"stepwise-{args.model}-{args.normative}-m{args.mesh}{rule}"
     return args
 
 
@@ -473,7 +494,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     path_labels, path = [order[0]], [current]
     steps: list[Step] = []
     for k, added in enumerate(order[1:], start=2):
-        s = add_criterion(protocol, k, current, added, args.weightings)
+        s = add_criterion(protocol, k, current, added, args.weightings, args.select)
         steps.append(s)
         if s.kept is None:
             log.warning("step %d: no weighting of %s walks; kept the step before", k, added)
@@ -489,7 +510,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     )
     log.info(knee_note)
     if extension > 0:
-        s = add_criterion(protocol, len(order) + 1, current, KNEE, args.weightings)
+        s = add_criterion(protocol, len(order) + 1, current, KNEE, args.weightings, args.select)
         steps.append(s)
         if s.kept is not None:
             current = s.kept
@@ -565,6 +586,7 @@ def write_outputs(
         "model": args.model,
         "normative": args.normative,
         "weightings": list(args.weightings),
+        "select": args.select,
         "wall_time_s": wall_s,
         "solves": len(solves),
         "solve_wall_time_s": sum(r.wall_time_s for r in solves),

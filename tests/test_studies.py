@@ -200,3 +200,25 @@ def test_bilevel_reports_the_stored_runs_and_a_run_of_n_is_the_first_n(tmp_path:
     }
     assert front == {t.number for t in scored} - dominated
     assert (tmp_path / "long" / "pareto.png").stat().st_size > 0
+
+
+def test_a_step_keeps_the_least_rank_sum_or_the_best_r2() -> None:
+    sys.path.insert(0, str(ROOT / "studies"))
+    from stepwise import Result, select
+
+    def result(trial: int, r2: float, rmse: float, failure: FailureClass) -> Result:
+        return Result(f"t{trial}", 2, trial, {}, {}, failure, r2, rmse, {}, {}, {}, 0, 0.0, "")
+
+    walk = FailureClass.WALKS
+    tried = [
+        result(0, 0.60, 1.70, walk),  # best R², third RMSE: ranks 0 + 2
+        result(1, 0.55, 1.60, walk),  # second R², best RMSE: ranks 1 + 0 → kept by rank
+        result(2, 0.50, 1.65, walk),  # ranks 2 + 1
+        result(3, 0.90, 0.10, FailureClass.NOT_A_WALK),  # scores nothing: never kept
+    ]
+    assert select(tried, "rank") is tried[1]
+    assert select(tried, "r2") is tried[0]
+    # Equal rank sums go to the higher R².
+    tie = [result(0, 0.60, 1.70, walk), result(1, 0.55, 1.60, walk)]
+    assert select(tie, "rank") is tie[0]
+    assert select([tried[3]], "rank") is None

@@ -398,7 +398,7 @@ def plot_steps(
     labels: Sequence[str], results: Sequence[Result], tracking: Result | None, path: Path
 ) -> Path:
     """The paper's Fig. 5: overall and per-category R² and RMSE at each kept step."""
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), layout="constrained")
     x = np.arange(len(results))
     for ax, key, overall, title in (
         (axes[0], "r2", "r2", "R²"),
@@ -414,7 +414,8 @@ def plot_steps(
         ax.set_xticks(x, labels, rotation=20, ha="right")
         ax.set_title(title)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, ncols=2)
+    handles, labels_ = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels_, loc="outside lower center", ncols=len(handles), fontsize=8)
     fig.suptitle("Stepwise combination (Veerkamp et al. 2021, Fig. 5)")
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -106,7 +106,6 @@ def run_studies(runs: Sequence[Run], args: argparse.Namespace) -> None:
     pending: list[str] = []
     for run in runs:
         definition = run_definition(run, args)
-        make_sampler(definition, None)  # a sampler that cannot run here fails now
         study = storage.create_or_resume(
             backend, definition, storage.default_artifact_dir(args.storage)
         )
@@ -284,10 +283,16 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         parser.error(f"--seeds {args.seeds!r}: needs integers separated by commas")
     if not 1 <= args.budget <= args.trials or args.parallel < 1:
         parser.error("needs 1 ≤ --budget ≤ --trials and --parallel ≥ 1")
-    if args.storage is None:
-        args.storage = f"sqlite:///{(args.out / 'bilevel.db').resolve()}"
     if args.prefix is None:
         args.prefix = f"bilevel-{args.model}-{args.normative}-m{args.mesh}"
+    for sampler in args.samplers:
+        try:
+            # A sampler that cannot run here (gp without PyTorch) fails before any solve.
+            make_sampler(run_definition(Run(sampler, args.seeds[0]), args), None)
+        except ValueError as exc:
+            parser.error(str(exc))
+    if args.storage is None:
+        args.storage = f"sqlite:///{(args.out / 'bilevel.db').resolve()}"
     return args
 
 

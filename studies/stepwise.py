@@ -145,6 +145,7 @@ class Result:
         for c in CATEGORIES:
             if f"rmse_sd/{c}" in self.categories:
                 out[f"RMSE {c}"] = self.categories[f"rmse_sd/{c}"]
+        out["speed [m/s]"] = self.gait.get("speed_m_s", math.nan)
         out["stride [m]"] = self.gait.get("stride_length_m", math.nan)
         out["stance [%]"] = 100 * self.gait.get("stance_fraction", math.nan)
         out["iterations"] = self.iterations

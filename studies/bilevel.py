@@ -125,6 +125,13 @@ def run_studies(runs: Sequence[Run], args: argparse.Namespace) -> None:
                 raise RuntimeError(f"a worker ({' '.join(map(str, p.args))}) exited {p.returncode}")
 
 
+def run_wall_s(trials: Sequence[FrozenTrial]) -> float:
+    """Seconds from the first trial's start to the last trial's completion."""
+    starts = [t.datetime_start for t in trials if t.datetime_start is not None]
+    ends = [t.datetime_complete for t in trials if t.datetime_complete is not None]
+    return (max(ends) - min(starts)).total_seconds() if starts and ends else 0.0
+
+
 def best_so_far(trials: Sequence[FrozenTrial]) -> list[float]:
     """Best overall R² after each trial, in trial order (penalised trials count as the
     penalty: they spent a solve)."""
@@ -173,7 +180,7 @@ def stepwise_row(summary: Mapping[str, Any]) -> dict[str, Any]:
     attrs = {"r2/overall": final["R² overall"], "rmse_sd/overall": final["RMSE overall [SD]"]}
     attrs |= {f"r2/{c}": final.get(f"R² {c}", math.nan) for c in CATEGORIES}
     return {
-        "search": "stepwise (Veerkamp et al. 2021)",
+        "search": f"stepwise (Veerkamp et al. 2021), select {summary.get('select', 'rank')}",
         "solves": summary["solves"] - 1,  # the tracking ceiling is not part of the search
         **agreement_row(attrs),
         "NLP weights": solver_weights_text(weights),
@@ -193,7 +200,7 @@ def trial_row(label: str, n: int, trial: FrozenTrial | None) -> dict[str, Any]:
 
 
 def plot_best_so_far(
-    curves: Mapping[Run, Sequence[float]], budget: int, stepwise_r2: float | None, path: Path
+    curves: Mapping[Run, Sequence[float]], budget: int, stepwise_r2: Sequence[float], path: Path
 ) -> Path:
     """Best-so-far overall R² of every run, the stepwise budget and result marked."""
     fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
@@ -208,8 +215,8 @@ def plot_best_so_far(
         )
     ax.axvline(budget, color="grey", lw=1)
     ax.annotate("stepwise budget", (budget, ax.get_ylim()[0]), rotation=90, va="bottom", fontsize=8)
-    if stepwise_r2 is not None:
-        ax.axhline(stepwise_r2, color="k", lw=1.5, ls="-.", label="stepwise result")
+    for r2, ls in zip(stepwise_r2, ("-.", ":", "--"), strict=False):
+        ax.axhline(r2, color="k", lw=1.5, ls=ls, label=f"stepwise result ({r2:.3f})")
     ax.set_xlabel("trials (inner solves)")
     ax.set_ylabel("best overall R² so far")
     ax.grid(alpha=0.3)
@@ -219,7 +226,7 @@ def plot_best_so_far(
     return path
 
 
-def plot_pareto(study: optuna.Study, stepwise: Mapping[str, Any] | None, path: Path) -> Path:
+def plot_pareto(study: optuna.Study, stepwise: Sequence[Mapping[str, Any]], path: Path) -> Path:
     """R² against RMSE of every walk of a two-objective study, its front joined."""
     walks = storage.ranked_walks(study)
     front = storage.best_walks(study)
@@ -229,10 +236,8 @@ def plot_pareto(study: optuna.Study, stepwise: Mapping[str, Any] | None, path: P
     )
     pts = sorted((t.values[1], t.values[0]) for t in front)
     ax.plot(*zip(*pts, strict=True), "C3-o", ms=4, label="Pareto front")
-    if stepwise is not None:
-        ax.plot(
-            stepwise["RMSE overall [SD]"], stepwise["R² overall"], "k*", ms=12, label="stepwise"
-        )
+    for row, marker in zip(stepwise, ("k*", "kP", "kX"), strict=False):
+        ax.plot(row["RMSE overall [SD]"], row["R² overall"], marker, ms=11, label=row["search"])
     ax.set_xlabel("overall RMSE [SD]")
     ax.set_ylabel("overall R²")
     ax.grid(alpha=0.3)
@@ -244,7 +249,13 @@ def plot_pareto(study: optuna.Study, stepwise: Mapping[str, Any] | None, path: P
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--stepwise", type=Path, help="the stepwise protocol's summary.json")
+    parser.add_argument(
+        "--stepwise",
+        type=Path,
+        action="append",
+        default=[],
+        help="a stepwise protocol's summary.json (repeatable; the first sets the budget)",
+    )
     parser.add_argument("--out", type=Path, default=Path("out/bilevel"))
     parser.add_argument("--storage", help="Optuna storage URL (default: OUT/bilevel.db)")
     parser.add_argument("--prefix", help="study names' prefix (default: from the set and mesh)")
@@ -259,18 +270,20 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--parallel", type=int, default=1, help="studies worked at once")
     parser.add_argument("--no-run", action="store_true", help="report on the stored runs only")
     args = parser.parse_args(argv)
-    args.summary = None
-    if args.stepwise is not None:
+    args.summaries = []
+    for path in args.stepwise:
         try:
-            args.summary = json.loads(args.stepwise.read_text())
-        except (OSError, ValueError) as exc:
-            parser.error(f"--stepwise {args.stepwise}: not a stepwise summary ({exc})")
-    given = args.summary or {}
+            summary = json.loads(path.read_text())
+            stepwise_row(summary)
+        except (OSError, ValueError, KeyError) as exc:
+            parser.error(f"--stepwise {path}: not a stepwise summary ({exc})")
+        args.summaries.append(summary)
+    given = args.summaries[0] if args.summaries else {}
     args.mesh = args.mesh or given.get("mesh", 50)
     args.normative = args.normative or given.get("normative", DEFAULT_SET)
     args.model = args.model or given.get("model", "gait2d")
     if args.budget is None:
-        if args.summary is None:
+        if not args.summaries:
             parser.error("--budget: needed without --stepwise")
         args.budget = int(given["solves"]) - 1
     args.samplers = tuple(s for s in args.samplers.split(",") if s)
@@ -300,10 +313,10 @@ def report(runs: Sequence[Run], args: argparse.Namespace, wall_s: float) -> dict
     """The tables, figures and summary of the stored runs."""
     out = args.out
     backend = storage.open_storage(args.storage, must_exist=True)
-    stepwise = stepwise_row(args.summary) if args.summary else None
+    stepwise_rows = [stepwise_row(s) for s in args.summaries]
     curves: dict[Run, list[float]] = {}
     best: dict[str, dict[str, Any]] = {}
-    run_rows, comparison = [], [stepwise] if stepwise else []
+    run_rows, comparison = [], list(stepwise_rows)
     pareto = None
     for run in runs:
         study = optuna.load_study(study_name=run.name(args.prefix), storage=backend)
@@ -326,6 +339,9 @@ def report(runs: Sequence[Run], args: argparse.Namespace, wall_s: float) -> dict
                 ),
                 "solve time [min]": sum(t.user_attrs.get("solver/wall_time_s", 0) for t in trials)
                 / 60,
+                # From the first trial's start to the last one's end, whichever invocation
+                # ran them (a report alone solves nothing).
+                "wall time [min]": run_wall_s(trials) / 60,
             }
         )
         comparison += [
@@ -343,11 +359,11 @@ def report(runs: Sequence[Run], args: argparse.Namespace, wall_s: float) -> dict
     write_table(out / "comparison", comparison, "Stepwise against the bilevel search")
     written = [
         plot_best_so_far(
-            curves, args.budget, stepwise and stepwise["R² overall"], out / "best_so_far.png"
+            curves, args.budget, [r["R² overall"] for r in stepwise_rows], out / "best_so_far.png"
         )
     ]
     if pareto is not None:
-        written.append(plot_pareto(pareto, stepwise, out / "pareto.png"))
+        written.append(plot_pareto(pareto, stepwise_rows, out / "pareto.png"))
     summary = {
         "commit": args.commit,
         "date": time.strftime("%Y-%m-%d"),
@@ -358,7 +374,7 @@ def report(runs: Sequence[Run], args: argparse.Namespace, wall_s: float) -> dict
         "normative": args.normative,
         "budget": args.budget,
         "trials": args.trials,
-        "wall_time_s": wall_s,
+        "wall_time_s_this_invocation": wall_s,
         "runs": run_rows,
         "comparison": comparison,
         "best": best,
@@ -392,7 +408,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     summary = report(runs, args, time.perf_counter() - t0)
     for row in summary["comparison"]:
         print(f"{row['search']}: R² {row['R² overall']:.3f} ({row.get('NLP weights', '')})")
-    print(f"wall time {summary['wall_time_s'] / 60:.1f} min; tables in {args.out}")
+    for row in summary["runs"]:
+        print(f"{row['sampler']} seed {row['seed']}: {row['wall time [min]']:.1f} min wall")
+    minutes = summary["wall_time_s_this_invocation"] / 60
+    print(f"this invocation {minutes:.1f} min; tables in {args.out}")
     return 0
 
 

@@ -523,6 +523,10 @@ def test_plot_svg(tmp_path: Path) -> None:
     ns = load_normative()
     half = _half_cycle_from_norm(ns, start=30.0)
     metrics = evaluate(half, ns)
-    out = plot_evaluation(half, ns, metrics, tmp_path / "fig.svg")
+    out = plot_evaluation(half, ns, metrics, tmp_path / "fig.svg", also=[tmp_path / "fig.png"])
     text = out.read_text()
     assert text.count("R²") >= len(ns.variables)
+    # The same drawing in the other format.
+    assert (tmp_path / "fig.png").read_bytes().startswith(b"\x89PNG")
+    with pytest.raises(ValueError, match=r"fig\.jpg"):
+        plot_evaluation(half, ns, metrics, tmp_path / "a.png", also=[tmp_path / "fig.jpg"])

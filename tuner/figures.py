@@ -6,6 +6,7 @@ mean ± 1 SD; :func:`format_report`: the metric table and the gait descriptors a
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 from solver.solution import STANDARD_GRAVITY, GaitCycle, assemble_full_cycle
@@ -23,6 +24,7 @@ def plot_evaluation(
     metrics: Metrics,
     path: str | Path,
     *,
+    also: Sequence[str | Path] = (),
     gravity: float = STANDARD_GRAVITY,
 ) -> Path:
     """Draw one panel per variable: the predicted curve over the normative mean ± 1 SD.
@@ -34,6 +36,8 @@ def plot_evaluation(
     Parameters
     ----------
     path : ``.png`` or ``.svg`` file to write.
+    also : further files of the same figure (another format: drawn once, saved to each;
+        drawing costs more than a warm solve).
 
     Returns
     -------
@@ -44,8 +48,9 @@ def plot_evaluation(
     from matplotlib.figure import Figure
 
     path = Path(path)
-    if path.suffix.lower() not in PLOT_SUFFIXES:
-        raise ValueError(f"plot file must end in {' or '.join(PLOT_SUFFIXES)}: {path}")
+    for file in (path, *map(Path, also)):
+        if file.suffix.lower() not in PLOT_SUFFIXES:
+            raise ValueError(f"plot file must end in {' or '.join(PLOT_SUFFIXES)}: {file}")
     if cycle.half_cycle:
         cycle = assemble_full_cycle(cycle)
     curves = predicted_curves(
@@ -92,7 +97,8 @@ def plot_evaluation(
         f"SD; speed {metrics.gait.speed_m_s:.2f} m/s",
         fontsize=10,
     )
-    fig.savefig(path)
+    for file in (path, *map(Path, also)):
+        fig.savefig(file)
     return path
 
 

@@ -11,6 +11,7 @@ import argparse
 import dataclasses
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -171,8 +172,9 @@ def format_summary(solution: GaitSolution) -> str:
     return "\n".join(lines)
 
 
-def plot_solution(solution: GaitSolution, path: Path) -> Path:
-    """Joint angles, moments and GRF over the gait cycle (right leg), one figure."""
+def plot_solution(solution: GaitSolution, path: Path, also: Sequence[Path] = ()) -> Path:
+    """Joint angles, moments and GRF over the gait cycle (right leg), one figure, saved to
+    ``path`` and to each of ``also`` (other formats of the same drawing)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -207,7 +209,8 @@ def plot_solution(solution: GaitSolution, path: Path) -> Path:
     fig.suptitle(
         f"{solution.status}: " + ", ".join(f"{k}={w:g}" for k, w in solution.weights.items() if w)
     )
-    fig.savefig(path)
+    for file in (path, *also):
+        fig.savefig(file)
     plt.close(fig)
     return path
 

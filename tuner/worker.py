@@ -233,11 +233,12 @@ def save_artifacts(
         return
     with tempfile.TemporaryDirectory(prefix="gaittune-") as tmp:
         figures = [Path(tmp) / storage.FIGURE_FILE, Path(tmp) / storage.FIGURE_SVG_FILE]
-        for figure in figures:
-            if outcome.metrics is not None:
-                plot_evaluation(solution.cycle, context.normative, outcome.metrics, figure)
-            else:
-                plot_solution(solution, figure)
+        if outcome.metrics is not None:
+            plot_evaluation(
+                solution.cycle, context.normative, outcome.metrics, figures[0], also=figures[1:]
+            )
+        else:
+            plot_solution(solution, figures[0], also=figures[1:])
         model = context.problem.model
         files = [
             figures[0],

@@ -95,18 +95,30 @@ def score(weights: Mapping[str, float], normative: str, mesh: int, model: str) -
 
 
 def plot(rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
-    """Overall R² against speed, one line per weight vector, its tuned set marked."""
-    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
-    for label in dict.fromkeys(r["weights"] for r in rows):
+    """Overall R² against speed, one line per weight vector over the speed groups; the
+    set it was tuned on starred, the default set (not a speed group) as an open circle."""
+    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    for k, label in enumerate(dict.fromkeys(r["weights"] for r in rows)):
         mine = [r for r in rows if r["weights"] == label]
-        ax.plot(
-            [r["speed [m/s]"] for r in mine], [r["R² overall"] for r in mine], "-o", label=label
+        groups = sorted(
+            (r for r in mine if r["scored on"] in SPEED_SETS), key=lambda r: r["speed [m/s]"]
         )
-        tuned = [r for r in mine if r["tuned here"]]
-        ax.plot([r["speed [m/s]"] for r in tuned], [r["R² overall"] for r in tuned], "k*", ms=12)
+        colour = f"C{k}"
+        ax.plot(
+            [r["speed [m/s]"] for r in groups],
+            [r["R² overall"] for r in groups],
+            "-o",
+            color=colour,
+            label=label,
+        )
+        for r in mine:
+            if r["scored on"] not in SPEED_SETS:
+                ax.plot(r["speed [m/s]"], r["R² overall"], "o", mfc="none", ms=10, color=colour)
+            if r["tuned here"]:
+                ax.plot(r["speed [m/s]"], r["R² overall"], "*", ms=13, color="k")
     ax.set_xlabel("imposed speed [m/s] (Schwartz et al. 2008 speed groups)")
     ax.set_ylabel("overall R²")
-    ax.set_title("Tuned weights at other speeds (★: the set tuned on)")
+    ax.set_title("Tuned weights at other speeds (★ tuned on; ○ the default set)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.savefig(path, dpi=120)

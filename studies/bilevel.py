@@ -31,9 +31,7 @@ import json
 import logging
 import math
 import os
-import platform
 import subprocess
-import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -47,7 +45,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
-from provenance import git_commit
+from plots import finish
+from provenance import header, start_run, write_summary
 
 from tuner import storage
 from tuner.definition import MODELS, StudyDefinition, parse_definition
@@ -217,13 +216,7 @@ def plot_best_so_far(
     ax.annotate("stepwise budget", (budget, ax.get_ylim()[0]), rotation=90, va="bottom", fontsize=8)
     for r2, ls in zip(stepwise_r2, ("-.", ":", "--"), strict=False):
         ax.axhline(r2, color="k", lw=1.5, ls=ls, label=f"stepwise result ({r2:.3f})")
-    ax.set_xlabel("trials (inner solves)")
-    ax.set_ylabel("best overall R² so far")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return finish(fig, ax, path, "trials (inner solves)", "best overall R² so far")
 
 
 def plot_pareto(study: optuna.Study, stepwise: Sequence[Mapping[str, Any]], path: Path) -> Path:
@@ -238,13 +231,7 @@ def plot_pareto(study: optuna.Study, stepwise: Sequence[Mapping[str, Any]], path
     ax.plot(*zip(*pts, strict=True), "C3-o", ms=4, label="Pareto front")
     for row, marker in zip(stepwise, ("k*", "kP", "kX"), strict=False):
         ax.plot(row["RMSE overall [SD]"], row["R² overall"], marker, ms=11, label=row["search"])
-    ax.set_xlabel("overall RMSE [SD]")
-    ax.set_ylabel("overall R²")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return finish(fig, ax, path, "overall RMSE [SD]", "overall R²")
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -365,9 +352,7 @@ def report(runs: Sequence[Run], args: argparse.Namespace, wall_s: float) -> dict
     if pareto is not None:
         written.append(plot_pareto(pareto, stepwise_rows, out / "pareto.png"))
     summary = {
-        "commit": args.commit,
-        "date": time.strftime("%Y-%m-%d"),
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        **header(args.commit),
         "storage": storage.shown(args.storage),
         "mesh": args.mesh,
         "model": args.model,
@@ -388,16 +373,13 @@ def report(runs: Sequence[Run], args: argparse.Namespace, wall_s: float) -> dict
             else None
         ),
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
+    write_summary(out / "summary.json", summary)
     return summary
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", stream=sys.stdout)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
     args = parse_args(argv)
-    # The code the run starts with (the tree may change while it runs).
-    args.commit = git_commit()
+    args.commit = start_run()
     args.out.mkdir(parents=True, exist_ok=True)
     runs = [Run(s, seed) for s in args.samplers for seed in args.seeds]
     if args.objective == "both":

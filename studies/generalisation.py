@@ -24,8 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import platform
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -37,7 +35,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from bilevel import stepwise_weights
-from provenance import git_commit
+from plots import finish
+from provenance import header, start_run, write_summary
 
 from tuner.definition import CRITERIA, parse_definition
 from tuner.normative import load_normative
@@ -116,14 +115,14 @@ def plot(rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
                 ax.plot(r["speed [m/s]"], r["R² overall"], "o", mfc="none", ms=10, color=colour)
             if r["tuned here"]:
                 ax.plot(r["speed [m/s]"], r["R² overall"], "*", ms=13, color="k")
-    ax.set_xlabel("imposed speed [m/s] (Schwartz et al. 2008 speed groups)")
-    ax.set_ylabel("overall R²")
-    ax.set_title("Tuned weights at other speeds (★ tuned on; ○ the default set)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return finish(
+        fig,
+        ax,
+        path,
+        "imposed speed [m/s] (Schwartz et al. 2008 speed groups)",
+        "overall R²",
+        "Tuned weights at other speeds (★ tuned on; ○ the default set)",
+    )
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -167,7 +166,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
-    commit = git_commit()
+    commit = start_run()
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     rows = []
@@ -190,16 +189,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     write_table(args.out / "generalisation", rows, "Tuned weights at other walking speeds")
     plot(rows, args.out / "generalisation.png")
     summary = {
-        "commit": commit,
-        "date": time.strftime("%Y-%m-%d"),
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        **header(commit),
         "mesh": args.mesh,
         "model": args.model,
         "vectors": {k: {"solver_weights": w, "tuned_on": t} for k, (w, t) in args.vectors.items()},
         "wall_time_s": time.perf_counter() - t0,
         "rows": rows,
     }
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
+    write_summary(args.out / "summary.json", summary)
     print(f"wall time {summary['wall_time_s'] / 60:.1f} min; tables in {args.out}")
     return 0
 

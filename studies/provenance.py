@@ -6,8 +6,14 @@ can be traced to the code that produced it.
 
 from __future__ import annotations
 
+import json
+import os
+import platform
 import subprocess
+import time
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -27,3 +33,31 @@ def git_commit() -> str:
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
     return commit + ("-dirty" if dirty else "")
+
+
+def start_run() -> str:
+    """Set a run up: log lines to stdout with their time, Optuna's own lines quiet; return
+    the commit it starts on (the tree may change while it runs)."""
+    import logging
+    import sys
+
+    import optuna
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", stream=sys.stdout)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return git_commit()
+
+
+def header(commit: str) -> dict[str, Any]:
+    """What every study's summary starts with: the commit, the date, the machine."""
+    return {
+        "commit": commit,
+        "date": time.strftime("%Y-%m-%d"),
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+    }
+
+
+def write_summary(path: Path, summary: Mapping[str, Any]) -> Path:
+    """A study's summary as JSON (NaN where nothing was scored)."""
+    path.write_text(json.dumps(summary, indent=1, default=float) + "\n")
+    return path

@@ -42,12 +42,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import logging
 import math
-import os
-import platform
-import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -61,7 +57,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
-from provenance import git_commit
+from provenance import header, start_run, write_summary
 
 from solver.criteria import TYPICAL
 from solver.solution import GaitSolution
@@ -579,9 +575,7 @@ def write_outputs(
     plot_evaluation(solution.cycle, protocol.context.normative, metrics, out / "final_gait.png")
     solves = [*singles.values(), *(r for s in steps for r in s.tried), tracking]
     summary = {
-        "commit": args.commit,
-        "date": time.strftime("%Y-%m-%d"),
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        **header(args.commit),
         "study": args.study,
         "storage": storage.shown(args.storage),
         "mesh": args.mesh,
@@ -603,16 +597,13 @@ def write_outputs(
         "singles": single_rows,
         "steps": step_rows,
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
+    write_summary(out / "summary.json", summary)
     return summary
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", stream=sys.stdout)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
     args = parse_args(argv)
-    # The code the run starts with (the tree may change while it runs).
-    args.commit = git_commit()
+    args.commit = start_run()
     summary = run(args)
     final = summary["final"]
     print(f"\nfinal: {final['weights']}")

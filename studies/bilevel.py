@@ -306,7 +306,12 @@ def report(runs: Sequence[Run], args: argparse.Namespace, wall_s: float) -> dict
     run_rows, comparison = [], list(stepwise_rows)
     pareto = None
     for run in runs:
-        study = optuna.load_study(study_name=run.name(args.prefix), storage=backend)
+        try:
+            study = optuna.load_study(study_name=run.name(args.prefix), storage=backend)
+        except KeyError:
+            # A report (--no-run) over the runs that exist: say which are missing.
+            log.warning("no study %s in %s: left out", run.name(args.prefix), args.storage)
+            continue
         trials = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
         if run.objective == "both":
             pareto = study

@@ -38,7 +38,7 @@ from bilevel import stepwise_weights
 from plots import finish
 from provenance import header, start_run, write_summary
 
-from tuner.definition import CRITERIA, parse_definition
+from tuner.definition import CRITERIA, MODELS, StudyDefinition, parse_definition
 from tuner.normative import load_normative
 from tuner.objective import build_context, run_trial
 from tuner.report import write_table
@@ -65,9 +65,9 @@ def vector_of(summary: Mapping[str, Any]) -> tuple[dict[str, float], str]:
     return dict(best["solver_weights"]), str(summary["normative"])
 
 
-def score(weights: Mapping[str, float], normative: str, mesh: int, model: str) -> dict[str, Any]:
-    """One cold solve of ``weights`` at ``normative``'s speed, scored against it."""
-    definition = parse_definition(
+def score_definition(normative: str, mesh: int, model: str) -> StudyDefinition:
+    """The problem of one score: ``normative``'s speed and set, unnormalised weights."""
+    return parse_definition(
         {
             "name": "generalisation",
             "criteria": [c for c in CRITERIA if c != "tracking"],
@@ -79,6 +79,11 @@ def score(weights: Mapping[str, float], normative: str, mesh: int, model: str) -
         },
         source="generalisation",
     )
+
+
+def score(weights: Mapping[str, float], normative: str, mesh: int, model: str) -> dict[str, Any]:
+    """One cold solve of ``weights`` at ``normative``'s speed, scored against it."""
+    definition = score_definition(normative, mesh, model)
     context = build_context(definition, dict.fromkeys(CRITERIA, 1.0))
     outcome = run_trial(context, weights)
     m = outcome.metrics
@@ -137,7 +142,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     parser.add_argument("--out", type=Path, default=Path("out/generalisation"))
     parser.add_argument("--mesh", type=int, default=50)
-    parser.add_argument("--model", default="gait2d")
+    parser.add_argument("--model", default="gait2d", choices=MODELS)
     parser.add_argument(
         "--sets",
         default=",".join(("recommended", *SPEED_SETS)),
@@ -156,11 +161,17 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     if not args.vectors:
         parser.error("--from: give at least one summary")
     args.sets = tuple(s for s in args.sets.split(",") if s)
+    if not args.sets:
+        parser.error("--sets: give at least one normative set")
     for name in args.sets:
         try:
             load_normative(name)
         except ValueError as exc:
             parser.error(f"--sets: {exc}")
+    try:
+        score_definition(args.sets[0], args.mesh, args.model)
+    except ValueError as exc:
+        parser.error(str(exc))
     return args
 
 

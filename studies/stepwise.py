@@ -63,7 +63,7 @@ from solver.criteria import TYPICAL
 from solver.solution import GaitSolution
 from tuner import storage
 from tuner.curves import predicted_curves
-from tuner.definition import CRITERIA, MODELS, StudyDefinition, parse_definition
+from tuner.definition import CRITERIA, MODELS, DefinitionError, StudyDefinition, parse_definition
 from tuner.evaluation import Metrics, evaluate, plot_evaluation
 from tuner.normative import BUILTIN_SETS, CATEGORIES, DEFAULT_SET, NormativeSet
 from tuner.objective import StudyContext, WarmStart, build_context
@@ -460,6 +460,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         # One study per selection rule: their budgets are counted apart.
         rule = "" if args.select == "rank" else f"-{args.select}"
         args.study = f"stepwise-{args.model}-{args.normative}-m{args.mesh}{rule}"
+    try:
+        protocol_definition(args, planned_trials(args.weightings))
+    except DefinitionError as exc:
+        parser.error(str(exc))
     return args
 
 

@@ -47,6 +47,7 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 from plots import finish
 from provenance import header, start_run, write_summary
+from records import study_of
 
 from tuner import storage
 from tuner.definition import MODELS, StudyDefinition, parse_definition
@@ -101,13 +102,10 @@ def run_definition(run: Run, args: argparse.Namespace) -> StudyDefinition:
 def run_studies(runs: Sequence[Run], args: argparse.Namespace) -> None:
     """Create (or resume) each run's study and work them, ``--parallel`` at a time, each
     with one worker process (which solves the study's reference walk first)."""
-    backend = storage.open_storage(args.storage)
     pending: list[str] = []
     for run in runs:
         definition = run_definition(run, args)
-        study = storage.create_or_resume(
-            backend, definition, storage.default_artifact_dir(args.storage)
-        )
+        study = study_of(args.storage, definition, "bilevel")
         if storage.counts(study)[TrialState.COMPLETE] < definition.trials:
             pending.append(definition.name)
     env = {**os.environ, "PYTHONUNBUFFERED": "1", STORAGE_ENV: args.storage}
@@ -299,7 +297,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 def report(runs: Sequence[Run], args: argparse.Namespace, wall_s: float) -> dict[str, Any]:
     """The tables, figures and summary of the stored runs."""
     out = args.out
-    backend = storage.open_storage(args.storage, must_exist=True)
+    try:
+        backend = storage.open_storage(args.storage, must_exist=True)
+    except ValueError as exc:
+        raise SystemExit(f"bilevel: {exc}") from None
     stepwise_rows = [stepwise_row(s) for s in args.summaries]
     curves: dict[Run, list[float]] = {}
     best: dict[str, dict[str, Any]] = {}

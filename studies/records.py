@@ -72,3 +72,16 @@ def write_record(
         rows_key: list(rows),
     }
     path.write_text(json.dumps(record, indent=1, allow_nan=False) + "\n")
+
+
+def study_of(url: str, definition: Any, script: str) -> Any:
+    """Create or resume ``definition``'s study in the storage ``url`` (its artifacts beside
+    it). A storage that cannot be opened, or a study stored there with another definition,
+    ends the script with one line naming it."""
+    from tuner import storage
+
+    try:
+        backend = storage.open_storage(url)
+        return storage.create_or_resume(backend, definition, storage.default_artifact_dir(url))
+    except ValueError as exc:  # DefinitionError included: bad input, not a bug
+        raise SystemExit(f"{script}: {exc}") from None

@@ -58,6 +58,7 @@ import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 from provenance import header, start_run, write_summary
+from records import study_of
 
 from solver.criteria import TYPICAL
 from solver.solution import GaitSolution
@@ -272,15 +273,18 @@ class Protocol:
             raise ValueError(f"trial {result.trial} has no stored solution")
         return storage.fetch_solution(self.study, artifact)
 
-    def solve(self, step: int, weights: Mapping[str, float], warm: Result | None) -> Result:
-        """Solve ``weights`` (normalised) as a trial, warm from ``warm``'s solution (cold
-        when ``None``), or return the trial that solved them before."""
+    def start_from(self, result: Result) -> WarmStart:
+        """A warm start from ``result``'s stored gait."""
+        return WarmStart(self.solution(result), result.trial)
+
+    def solve(self, step: int, weights: Mapping[str, float], start: WarmStart | None) -> Result:
+        """Solve ``weights`` (normalised) as a trial from ``start`` (cold when ``None``), or
+        return the trial that solved them before."""
         label = label_of(weights)
         done = self.trial_of(label)
         if done is not None:
             log.info("%s: kept from trial %d", label, done.number)
             return result_of(done, step)
-        start = None if warm is None else WarmStart(self.solution(warm), warm.trial)
         objective = make_objective(self.study, self.context, dict(weights), lambda _: start)
 
         def labelled(trial: optuna.Trial) -> float | tuple[float, ...]:
@@ -322,7 +326,9 @@ def add_criterion(
 ) -> Step:
     """Add ``added`` to ``current``'s weights with each weighting, warm from its gait,
     and keep one (:func:`select` ``by``)."""
-    tried = tuple(protocol.solve(step, {**current.weights, added: w}, current) for w in weightings)
+    # One read of the kept gait serves every weighting.
+    start = protocol.start_from(current)
+    tried = tuple(protocol.solve(step, {**current.weights, added: w}, start) for w in weightings)
     return Step(step, added, tried, select(tried, by))
 
 
@@ -472,10 +478,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     t0 = time.perf_counter()
     args.out.mkdir(parents=True, exist_ok=True)
     definition = protocol_definition(args, planned_trials(args.weightings))
-    backend = storage.open_storage(args.storage)
-    study = storage.create_or_resume(
-        backend, definition, storage.default_artifact_dir(args.storage)
-    )
+    study = study_of(args.storage, definition, "stepwise")
     study.set_user_attr(storage.PROTOCOL_ATTR, PROTOCOL)
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         if ended_here(t):

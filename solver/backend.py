@@ -57,3 +57,15 @@ def where_positive(cond: Any, if_positive: Any, otherwise: Any) -> Any:
 def smooth_step(x: Any, steepness: float) -> Any:
     """Smooth Heaviside ½ + ½ tanh(b x) [-]."""
     return 0.5 + 0.5 * tanh(steepness * x)
+
+
+def huber_ramp(x: Any, steepness: float) -> Any:
+    """Smooth ramp max(x, 0), convex and once differentiable (Huber's quadratic join).
+
+    With y = b x + ½: 0 for y < 0, y²/(2b) for 0 ≤ y ≤ 1, x for y > 1 (b the steepness
+    [1/unit of x]); the value is x's unit. Where OpenSim's smoothed Bhargava model with
+    ``smoothing_type = "huber"`` switches a quantity on and off, its switch is this ramp.
+    """
+    y = steepness * x + 0.5
+    quadratic = 0.5 * y * y / steepness
+    return where_positive(y, where_positive(y - 1.0, x, quadratic), 0.0 * x)

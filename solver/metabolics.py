@@ -88,9 +88,18 @@ class Bhargava2004Options:
     """Properties of OpenSim's ``Bhargava2004SmoothedMuscleMetabolics``; defaults are OpenSim's.
 
     The one exception is ``use_smoothing``: OpenSim's default is false; the smooth model
-    (tanh switches, ``smoothing_type = "tanh"``) is what an optimal control problem needs,
-    and what the oracle enables. With ``use_smoothing = False`` the switches are OpenSim's
-    exact ``if``s (not differentiable; for checks only).
+    is what an optimal control problem needs, and what the oracle enables. With
+    ``use_smoothing = False`` the switches are OpenSim's exact ``if``s (not
+    differentiable; for checks only).
+
+    ``smoothing_type`` is OpenSim's: ``"tanh"`` (its default) blends the two sides of
+    each switch with ½ + ½ tanh(b x); ``"huber"`` turns the shortening heat, the clamp of
+    negative total power and the minimum heat rate into convex ramps
+    (:func:`solver.backend.huber_ramp`), so that the rate is convex in each switched
+    quantity. The tanh blend x·σ(x) is concave beyond |x| > 1.2/b, which is where a
+    nearly quiet muscle's negative energy rate sits; a solver then regularises its
+    Hessian on almost every iteration. The force-dependent shortening constant keeps its
+    tanh switch under ``"huber"``, as in OpenSim.
 
     Per-muscle parameters (OpenSim's ``Bhargava2004SmoothedMuscleMetabolics_MuscleParameters``
     defaults) are the same for every muscle here: 50 % slow-twitch fibres, activation
@@ -99,6 +108,7 @@ class Bhargava2004Options:
     """
 
     use_smoothing: bool = True
+    smoothing_type: str = "tanh"
     velocity_smoothing: float = 10.0  # [s/m]
     power_smoothing: float = 10.0  # [1/W]
     heat_rate_smoothing: float = 10.0  # [1/W]
@@ -115,6 +125,15 @@ class Bhargava2004Options:
     maintenance_constant_slow_twitch: float = 74.0  # [W/kg]
     maintenance_constant_fast_twitch: float = 111.0  # [W/kg]
 
+    def __post_init__(self) -> None:
+        if self.smoothing_type not in SMOOTHING_TYPES:
+            raise ValueError(
+                f"smoothing_type must be one of {SMOOTHING_TYPES}, got {self.smoothing_type!r}"
+            )
+
+
+#: OpenSim's ``smoothing_type`` values of ``Bhargava2004SmoothedMuscleMetabolics``.
+SMOOTHING_TYPES = ("tanh", "huber")
 
 # OpenSim adds this to the fibre velocity inside the contraction-type switches (against a
 # division by zero in its Huber variant); kept so that the numbers match to the last digit.
@@ -160,6 +179,10 @@ def bhargava2004_terms(
       ``H + (m − H) σ_h(m − H)``;
     * total ``Ė = H + Ẇ``.
 
+    With ``smoothing_type = "huber"`` the three switches are convex ramps ρ_b (OpenSim's
+    Huber variant, :func:`solver.backend.huber_ramp`): ``Ṡ = 0.25 F_M ρ_b(−v − ε)``,
+    ``Ṡ += ρ_p(−E)`` and ``H += ρ_h(m − H)``.
+
     F_M here is OpenSim's total fibre force: active + passive elastic + damping.
 
     Parameters
@@ -187,6 +210,8 @@ def bhargava2004_terms(
     norm_length = fiber_length / muscle.optimal_fiber_length
     v = fiber_velocity
     v_eps = v + _BHARGAVA_VELOCITY_EPS
+
+    huber = o.use_smoothing and o.smoothing_type == "huber"
 
     def conditional(cond: Any, left: Any, right: Any, steepness: float) -> Any:
         # OpenSim's switch: ``left`` where cond ≤ 0, ``right`` where cond > 0.
@@ -216,22 +241,34 @@ def bhargava2004_terms(
         alpha = conditional(
             v_eps, 0.16 * f_iso + 0.18 * f_total, 0.157 * f_total, o.velocity_smoothing
         )
+        shortening_heat = -alpha * v_eps
+    elif huber:
+        shortening_heat = 0.25 * f_total * bk.huber_ramp(-v_eps, o.velocity_smoothing)
     else:
         alpha = conditional(v_eps, 0.25 * f_total, 0.0, o.velocity_smoothing)
-    shortening_heat = -alpha * v_eps
+        shortening_heat = -alpha * v_eps
 
     if o.include_negative_mechanical_work:
         work = -f_act * v
+    elif huber:
+        # OpenSim multiplies this by v / (v + 1e-16): 1 but at v = 0 exactly, where it is 0.
+        work = f_act * bk.huber_ramp(-v_eps, o.velocity_smoothing)
     else:
         work = conditional(v_eps, -f_act * v, 0.0, o.velocity_smoothing)
 
     if o.forbid_negative_total_power:
         before = activation_heat + maintenance_heat + shortening_heat + work
-        shortening_heat = shortening_heat - conditional(-before, 0.0, before, o.power_smoothing)
+        if huber:
+            shortening_heat = shortening_heat + bk.huber_ramp(-before, o.power_smoothing)
+        else:
+            shortening_heat = shortening_heat - conditional(-before, 0.0, before, o.power_smoothing)
 
     heat = activation_heat + maintenance_heat + shortening_heat
     if o.enforce_minimum_heat_rate_per_muscle:
-        heat = conditional(-heat + mass, heat, mass * 1.0, o.heat_rate_smoothing)
+        if huber:
+            heat = heat + bk.huber_ramp(mass * 1.0 - heat, o.heat_rate_smoothing)
+        else:
+            heat = conditional(-heat + mass, heat, mass * 1.0, o.heat_rate_smoothing)
 
     return MetabolicTerms(activation_heat, maintenance_heat, shortening_heat, work, heat + work)
 
@@ -366,11 +403,18 @@ def _total_of(terms: Callable[..., MetabolicTerms]) -> MetabolicModel:
     return rate
 
 
+def _bhargava2004_huber_terms(*args: Any) -> MetabolicTerms:
+    """:func:`bhargava2004_terms` with OpenSim's Huber switches."""
+    return bhargava2004_terms(*args, options=Bhargava2004Options(smoothing_type="huber"))
+
+
 bhargava2004_rate = _total_of(bhargava2004_terms)
+bhargava2004_huber_rate = _total_of(_bhargava2004_huber_terms)
 umberger2010_rate = _total_of(umberger2010_terms)
 
 METABOLIC_MODELS: dict[str, MetabolicModel] = {
     "bhargava2004": bhargava2004_rate,
+    "bhargava2004_huber": bhargava2004_huber_rate,
     "umberger2010": umberger2010_rate,
 }
 """Per-muscle metabolic rate [W] by model key."""

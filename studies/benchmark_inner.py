@@ -16,6 +16,8 @@ convergence rate, median and max wall time and iterations of each set, cold and 
 the peak resident memory.
 
     python studies/benchmark_inner.py --mesh 50 --vectors 20 --cot-led 10 [--json FILE]
+    python studies/benchmark_inner.py --vectors 0 --cot-led 8 --metabolic bhargava2004_huber
+    python studies/benchmark_inner.py --only-moco --json FILE   # Moco's prediction, ~1 h
 
 A figure for a machine is a median over solves measured side by side in one run; compare
 peers (another commit, another machine) by running this script on each.
@@ -30,12 +32,14 @@ import statistics
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
-from provenance import git_commit
+from provenance import git_commit, header, write_summary
 
 from solver import guess as guesses
+from solver.metabolics import METABOLIC_MODELS
 from solver.problem import ProblemConfig, get_problem, solve
 from solver.solution import GaitSolution
 from tuner.inner import targets
@@ -117,7 +121,6 @@ def moco_comparison(mesh: int) -> dict[str, Any]:
     the reference walk. The ratio is Moco's wall time over ours.
     """
     import tempfile
-    from pathlib import Path
 
     from solver.export import write_states
     from solver.opensim_oracle.client import run_oracle
@@ -169,14 +172,26 @@ def main(argv: list[str] | None = None) -> int:
         help="also solve Moco's 2-D predictive walking problem (needs the opensim extra; ~1 h)",
     )
     parser.add_argument("--only-moco", action="store_true", help="just the Moco comparison")
+    parser.add_argument(
+        "--metabolic",
+        default=ProblemConfig().metabolic_model,
+        choices=sorted(METABOLIC_MODELS),
+        help="cot's metabolic model (default: %(default)s)",
+    )
     args = parser.parse_args(argv)
 
+    commit = git_commit()
     if args.only_moco:
-        print(json.dumps(moco_comparison(args.mesh), indent=1))
+        result = {**header(commit), "mesh": args.mesh, "moco": moco_comparison(args.mesh)}
+        print(json.dumps(result, indent=1))
+        if args.json:
+            write_summary(Path(args.json), result)
         return 0
     normative = load_normative()
     t0 = time.perf_counter()
-    problem = get_problem(ProblemConfig(intervals=args.mesh, scheme=args.scheme))
+    problem = get_problem(
+        ProblemConfig(intervals=args.mesh, scheme=args.scheme, metabolic_model=args.metabolic)
+    )
     print(
         f"built {args.mesh} intervals ({args.scheme}) in {time.perf_counter() - t0:.1f} s; "
         f"{problem.lbx.size} variables, {problem.lbg.size} constraints",
@@ -221,9 +236,10 @@ def main(argv: list[str] | None = None) -> int:
 
     led = [r for r in runs if r.label.startswith("cot-led")]
     summary = {
-        "commit": git_commit(),
+        **header(commit),
         "mesh": args.mesh,
         "scheme": args.scheme,
+        "metabolic_model": args.metabolic,
         "single_criteria": {
             k: {"success": s.success, "iterations": s.iterations, "wall_time_s": s.wall_time_s}
             for k, s in alone.items()

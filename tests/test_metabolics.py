@@ -69,7 +69,7 @@ def test_muscle_mass_from_specific_tension_and_density() -> None:
 
 
 def test_registry() -> None:
-    assert set(me.METABOLIC_MODELS) == {"bhargava2004", "umberger2010"}
+    assert set(me.METABOLIC_MODELS) == {"bhargava2004", "bhargava2004_huber", "umberger2010"}
     assert me.metabolic_model("umberger2010") is me.umberger2010_rate
     with pytest.raises(ValueError, match="bhargava2004"):
         me.metabolic_model("margaria1968")

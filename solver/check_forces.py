@@ -15,7 +15,7 @@ import numpy as np
 
 from solver.check import Row, error_row, random_states
 from solver.contact import contact_force
-from solver.metabolics import bhargava2004_terms
+from solver.metabolics import Bhargava2004Options, bhargava2004_terms
 from solver.model import Model
 from solver.muscles import muscle_tendon_force
 from solver.opensim_oracle.client import run_oracle
@@ -177,15 +177,18 @@ def compare_fiber_force(model: Model, osim_path: Path, n_states: int, seed: int)
 
 
 def metabolic_arrays(
-    model: Model, osim_path: Path, n_states: int, seed: int
+    model: Model, osim_path: Path, n_states: int, seed: int, smoothing_type: str = "tanh"
 ) -> dict[str, np.ndarray]:
     """Our smoothed Bhargava rates and OpenSim's, per muscle [n × n_m] [W].
 
     Ours are computed end to end from OpenSim's muscle–tendon length and speed and the
     requested activation and excitation (our fibre state, our fibre forces, our rate), so
-    the row covers the chain the optimal control problem uses.
+    the row covers the chain the optimal control problem uses. ``smoothing_type`` is
+    OpenSim's (``"tanh"`` or ``"huber"``), set on both sides.
     """
-    res = run_oracle("metabolics", _muscle_request(model, osim_path, n_states, seed, True))
+    options = Bhargava2004Options(smoothing_type=smoothing_type)
+    request = _muscle_request(model, osim_path, n_states, seed, True)
+    res = run_oracle("metabolics", {**request, "smoothing_type": smoothing_type})
     mts = _our_muscles(model, res)
     rates = [
         bhargava2004_terms(
@@ -196,18 +199,23 @@ def metabolic_arrays(
             s.fiber_velocity,
             s.fiber.active,
             s.fiber.total,
+            options,
         ).total
         for j, (m, s) in enumerate(zip(model.muscles, mts, strict=True))
     ]
     return {"ours": np.column_stack(rates), "theirs": res["metabolic_rate"]}
 
 
-def compare_metabolics(model: Model, osim_path: Path, n_states: int, seed: int) -> Row:
+def compare_metabolics(
+    model: Model, osim_path: Path, n_states: int, seed: int, smoothing_type: str = "tanh"
+) -> Row:
     """Smoothed Bhargava 2004 metabolic rate of each muscle vs OpenSim."""
-    a = metabolic_arrays(model, osim_path, n_states, seed)
+    a = metabolic_arrays(model, osim_path, n_states, seed, smoothing_type)
+    tanh = smoothing_type == "tanh"
+    per_muscle = "smoothed rate per muscle" if tanh else f"rate per muscle, {smoothing_type}"
     return error_row(
-        "Bhargava 2004 smoothed rate per muscle",
-        "OpenSim Bhargava2004SmoothedMuscleMetabolics",
+        f"Bhargava 2004 {per_muscle}",
+        f"OpenSim Bhargava2004SmoothedMuscleMetabolics, smoothing_type {smoothing_type}",
         a["ours"],
         a["theirs"],
         unit="W",
@@ -216,4 +224,9 @@ def compare_metabolics(model: Model, osim_path: Path, n_states: int, seed: int) 
     )
 
 
-COMPARISONS = [compare_contact, compare_fiber_force, compare_metabolics]
+def compare_metabolics_huber(model: Model, osim_path: Path, n_states: int, seed: int) -> Row:
+    """:func:`compare_metabolics` with OpenSim's Huber switches (``bhargava2004_huber``)."""
+    return compare_metabolics(model, osim_path, n_states, seed, "huber")
+
+
+COMPARISONS = [compare_contact, compare_fiber_force, compare_metabolics, compare_metabolics_huber]

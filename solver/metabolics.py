@@ -403,13 +403,31 @@ def _total_of(terms: Callable[..., MetabolicTerms]) -> MetabolicModel:
     return rate
 
 
-def _bhargava2004_huber_terms(*args: Any) -> MetabolicTerms:
-    """:func:`bhargava2004_terms` with OpenSim's Huber switches."""
-    return bhargava2004_terms(*args, options=Bhargava2004Options(smoothing_type="huber"))
+def bhargava2004_huber_terms(
+    muscle: Muscle,
+    excitation: Any,
+    activation: Any,
+    fiber_length: Any,
+    fiber_velocity: Any,
+    active_fiber_force: Any,
+    fiber_force: Any,
+) -> MetabolicTerms:
+    """:func:`bhargava2004_terms` with OpenSim's Huber switches [W]."""
+    huber = Bhargava2004Options(smoothing_type="huber")
+    return bhargava2004_terms(
+        muscle,
+        excitation,
+        activation,
+        fiber_length,
+        fiber_velocity,
+        active_fiber_force,
+        fiber_force,
+        huber,
+    )
 
 
 bhargava2004_rate = _total_of(bhargava2004_terms)
-bhargava2004_huber_rate = _total_of(_bhargava2004_huber_terms)
+bhargava2004_huber_rate = _total_of(bhargava2004_huber_terms)
 umberger2010_rate = _total_of(umberger2010_terms)
 
 METABOLIC_MODELS: dict[str, MetabolicModel] = {

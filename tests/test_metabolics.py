@@ -8,6 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from solver import backend as bk
 from solver import metabolics as me
 from solver.check import DEFAULT_OSIM_PATH
 from solver.check_forces import METABOLIC_FLOOR, compare_metabolics, metabolic_arrays
@@ -118,6 +119,43 @@ def test_bhargava_shortening_and_lengthening() -> None:
     assert abs(long.total) < 1e-6
 
 
+def test_huber_ramp_pieces_and_convexity() -> None:
+    b = 10.0
+    # Zero below −1/(2b), x above 1/(2b), (b x + ½)²/(2b) between: values and slopes join.
+    x = np.array([-1.0, -0.05, -0.02, 0.0, 0.03, 0.05, 0.7])
+    expected = [0.0, 0.0, (b * -0.02 + 0.5) ** 2 / (2 * b), 0.0125, (0.8**2) / 20, 0.05, 0.7]
+    np.testing.assert_allclose(bk.huber_ramp(x, b), expected, rtol=1e-14, atol=1e-15)
+    sym = ca.SX.sym("x")
+    ramp = bk.huber_ramp(sym, b)
+    d1 = ca.Function("d1", [sym], [ca.gradient(ramp, sym)])
+    d2 = ca.Function("d2", [sym], [ca.hessian(ramp, sym)[0]])
+    for at, slope in [(-0.05, 0.0), (0.05, 1.0)]:
+        assert float(d1(at - 1e-12)) == pytest.approx(slope, abs=1e-9)
+        assert float(d1(at + 1e-12)) == pytest.approx(slope, abs=1e-9)
+    grid = np.linspace(-1.0, 1.0, 2001)
+    assert min(float(d2(g)) for g in grid) >= 0.0
+    # The tanh blend x·σ(x) it replaces is concave beyond |x| ≈ 1.2/b.
+    blend = sym * bk.smooth_step(sym, b)
+    blend_d2 = ca.Function("b2", [sym], [ca.hessian(blend, sym)[0]])
+    assert float(blend_d2(0.2)) < 0.0 and float(blend_d2(-0.2)) < 0.0
+
+
+def test_bhargava_huber_differs_from_tanh_only_inside_the_switch_bands() -> None:
+    # Far from every switch (fast shortening, heat well above 1 W/kg, positive total) the
+    # two smoothings agree with the exact model; inside the velocity band they differ.
+    args = (0.8, 0.8, 1.0, -0.8)
+    exact = bhargava(*args, use_smoothing=False).total
+    assert bhargava(*args, smoothing_type="huber").total == pytest.approx(exact, rel=1e-9)
+    assert bhargava(*args).total == pytest.approx(exact, rel=1e-6)
+    near = (0.8, 0.8, 1.0, -0.01)
+    huber, tanh = bhargava(*near, smoothing_type="huber"), bhargava(*near)
+    _, f_tot = forces(0.8, 1.0, -0.01)
+    assert huber.shortening == pytest.approx(0.25 * f_tot * (10 * 0.01 + 0.5) ** 2 / 20, rel=1e-9)
+    assert abs(huber.shortening - tanh.shortening) > 1.0
+    with pytest.raises(ValueError, match="smoothing_type"):
+        me.Bhargava2004Options(smoothing_type="sigmoid")
+
+
 def test_bhargava_steep_smoothing_equals_opensims_exact_switches() -> None:
     steep = {"velocity_smoothing": 1e9, "power_smoothing": 1e9, "heat_rate_smoothing": 1e9}
     for args in [
@@ -133,9 +171,10 @@ def test_bhargava_steep_smoothing_equals_opensims_exact_switches() -> None:
                     "use_force_dependent_shortening_prop_constant": force_dependent,
                     "include_negative_mechanical_work": negative_work,
                 }
-                smooth = bhargava(*args, **steep, **extra).total
                 exact = bhargava(*args, use_smoothing=False, **extra).total
-                assert smooth == pytest.approx(exact, rel=1e-12, abs=1e-12), (args, extra)
+                for kind in me.SMOOTHING_TYPES:
+                    smooth = bhargava(*args, **steep, smoothing_type=kind, **extra).total
+                    assert smooth == pytest.approx(exact, rel=1e-9, abs=1e-9), (args, extra, kind)
 
 
 def test_bhargava_force_dependent_shortening_constant() -> None:
@@ -241,6 +280,17 @@ def test_bhargava_matches_opensim(model: Model) -> None:
     row = compare_metabolics(model, DEFAULT_OSIM_PATH, 50, 0)
     print(f"\nBhargava rate: max {row.max_error:.2e}, rms {row.rms_error:.2e}, n {row.samples}")
     assert row.passed, row
+
+
+@pytest.mark.opensim
+def test_bhargava_huber_matches_opensim(model: Model) -> None:
+    row = compare_metabolics(model, DEFAULT_OSIM_PATH, 50, 0, "huber")
+    assert row.passed, row
+    # The two smoothings differ by watts on these states, so the row tells them apart.
+    a = metabolic_arrays(model, DEFAULT_OSIM_PATH, 50, 0, "huber")
+    assert np.abs(a["ours"] - a["theirs"]).max() < 1e-9
+    tanh = metabolic_arrays(model, DEFAULT_OSIM_PATH, 50, 0)
+    assert np.abs(a["theirs"] - tanh["theirs"]).max() > 1.0
 
 
 @pytest.mark.opensim

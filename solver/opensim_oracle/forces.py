@@ -208,8 +208,9 @@ def metabolics(request: dict[str, Any]) -> dict[str, np.ndarray]:
 
     Every requested muscle is added with ``addMuscle(name, muscle)`` (default muscle
     parameters, mass from specific tension and density); ``use_smoothing`` is set to
-    true (tanh, OpenSim's default type and smoothing constants), every other property is
-    left at its default. Request as :func:`fiber_force` plus ``excitation`` [n × n_m].
+    true, ``smoothing_type`` to the request's (``"tanh"``, OpenSim's default, when it has
+    none), every other property is left at its default. Request as :func:`fiber_force`
+    plus ``excitation`` [n × n_m] and optionally ``smoothing_type``.
     Returns the :func:`fiber_force` arrays (``excitation`` read back through
     ``Muscle::getControl``) plus ``metabolic_rate`` [n × n_m] [W] from
     ``getMuscleMetabolicRate`` and ``total_metabolic_rate`` [n] (with the basal rate).
@@ -219,6 +220,7 @@ def metabolics(request: dict[str, Any]) -> dict[str, np.ndarray]:
     probe = osim.Bhargava2004SmoothedMuscleMetabolics()
     probe.setName("metabolics")
     probe.set_use_smoothing(True)
+    probe.set_smoothing_type(request.get("smoothing_type", "tanh"))
     for name in request["muscles"]:
         probe.addMuscle(name, _muscle(model, name))
     model.addComponent(probe)

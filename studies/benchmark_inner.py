@@ -79,6 +79,30 @@ def cot_led_weights(rng: np.random.Generator, scale: dict[str, float]) -> dict[s
     return {k: float(v / scale[k]) for k, v in normalised.items()}
 
 
+def ipopt_options(pairs: list[str]) -> tuple[tuple[str, str | float | int], ...]:
+    """IPOPT options from ``NAME=VALUE`` strings; a number's value is passed as one.
+
+    Raises
+    ------
+    ValueError
+        For a string without ``=`` or with an empty name.
+    """
+    options: list[tuple[str, str | float | int]] = []
+    for pair in pairs:
+        name, sep, value = pair.partition("=")
+        if not sep or not name.strip():
+            raise ValueError(f"--ipopt wants NAME=VALUE, got {pair!r}")
+        number: str | float | int = value
+        for kind in (int, float):
+            try:
+                number = kind(value)
+                break
+            except ValueError:
+                continue
+        options.append((name.strip(), number))
+    return tuple(options)
+
+
 def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
@@ -178,7 +202,18 @@ def main(argv: list[str] | None = None) -> int:
         choices=sorted(METABOLIC_MODELS),
         help="cot's metabolic model (default: %(default)s)",
     )
+    parser.add_argument(
+        "--ipopt",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="an IPOPT option over the defaults (repeatable), e.g. mu_strategy=monotone",
+    )
     args = parser.parse_args(argv)
+    try:
+        ipopt = ipopt_options(args.ipopt)
+    except ValueError as exc:
+        parser.error(str(exc))
 
     commit = git_commit()
     if args.only_moco:
@@ -190,7 +225,12 @@ def main(argv: list[str] | None = None) -> int:
     normative = load_normative()
     t0 = time.perf_counter()
     problem = get_problem(
-        ProblemConfig(intervals=args.mesh, scheme=args.scheme, metabolic_model=args.metabolic)
+        ProblemConfig(
+            intervals=args.mesh,
+            scheme=args.scheme,
+            metabolic_model=args.metabolic,
+            ipopt_options=ipopt,
+        )
     )
     print(
         f"built {args.mesh} intervals ({args.scheme}) in {time.perf_counter() - t0:.1f} s; "
@@ -240,6 +280,7 @@ def main(argv: list[str] | None = None) -> int:
         "mesh": args.mesh,
         "scheme": args.scheme,
         "metabolic_model": args.metabolic,
+        "ipopt_options": dict(ipopt),
         "single_criteria": {
             k: {"success": s.success, "iterations": s.iterations, "wall_time_s": s.wall_time_s}
             for k, s in alone.items()

@@ -220,8 +220,9 @@ class BuiltProblem:
             }
             if self.config.max_wall_time_s is not None:
                 opts["ipopt.max_wall_time"] = float(self.config.max_wall_time_s)
-            if strategy == "fallback":
+            if strategy == "cold":
                 opts["ipopt.mu_strategy"] = "monotone"
+                opts["ipopt.mu_init"] = 0.01
             if strategy == "warm":
                 opts.update(
                     {

@@ -97,9 +97,13 @@ __all__ = [
     "tracked_names",
 ]
 
-#: IPOPT set-ups of a solve (see :meth:`BuiltProblem.solver`). Adaptive μ is the faster on
-#: average; now and then it stalls where monotone μ gets through, so a failed first
-#: attempt is retried once with monotone μ from the same initial point.
+#: IPOPT set-ups of a solve (see :meth:`BuiltProblem.solver`). A cold start lowers μ
+#: monotonically from 0.01: from the reference walk, adaptive μ lowers μ by orders of
+#: magnitude in the first iterations, long before the gait is near a cot-led optimum,
+#: and the iterates then crawl along their bounds (``studies/benchmark_inner.py``, run
+#: at either setting, compares the two). A warm start, already near its optimum, keeps
+#: adaptive μ from a small μ. A failed first attempt is retried once with the other μ
+#: strategy (adaptive, from IPOPT's default μ) from the same initial point.
 STRATEGIES = ("cold", "warm", "fallback")
 #: IPOPT variants kept per NLP (the most recently used): each holds its own workspace,
 #: and per-trial budgets may make every trial's unique.
@@ -186,9 +190,9 @@ class BuiltProblem:
         return self.layout.control_names
 
     def solver(self, strategy: str) -> ca.Function:
-        """IPOPT on this NLP with one of :data:`STRATEGIES`: ``cold`` (adaptive μ),
-        ``warm`` (keeps the initial point and multipliers), ``fallback`` (monotone μ, the
-        second attempt after a failure).
+        """IPOPT on this NLP with one of :data:`STRATEGIES`: ``cold`` (monotone μ from
+        0.01), ``warm`` (keeps the initial point and multipliers), ``fallback`` (adaptive
+        μ, the second attempt after a failure).
 
         The variants share the problem's derivative Functions (built once, small) and are
         kept by strategy and :data:`IPOPT_FIELDS` for every configuration of this NLP

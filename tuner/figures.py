@@ -46,6 +46,7 @@ def plot_evaluation(
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.ticker import FixedLocator, MaxNLocator
 
     path = Path(path)
     for file in (path, *map(Path, also)):
@@ -66,8 +67,19 @@ def plot_evaluation(
         for i in range(0, len(members), _PLOT_COLUMNS):
             layout.append(members[i : i + _PLOT_COLUMNS])
     ncols = max((len(r) for r in layout), default=1)
-    fig = Figure(figsize=(3.2 * ncols, 2.6 * len(layout)), layout="constrained")
+    width, height = 3.2 * ncols, 2.6 * len(layout)
+    fig = Figure(figsize=(width, height))
     FigureCanvasAgg(fig)
+    # Fixed margins [in] rather than a layout engine: every panel has the same labels, and
+    # a constrained layout measured every tick label of every panel on each save.
+    fig.subplots_adjust(
+        left=0.55 / width,
+        right=1.0 - 0.15 / width,
+        bottom=0.5 / height,
+        top=1.0 - 0.55 / height,
+        wspace=0.35,
+        hspace=0.55,
+    )
     axes = fig.subplots(len(layout), ncols, squeeze=False)
     for row, members in enumerate(layout):
         for col in range(ncols):
@@ -90,8 +102,10 @@ def plot_evaluation(
             unit = "fraction of peak" if score.category == "excitations" else score.unit
             ax.set_ylabel(f"{score.category} [{unit}]", fontsize=7)
             ax.tick_params(labelsize=7)
-            ax.set_xlabel("% gait cycle from right heel strike", fontsize=7)
-    axes[0][0].legend(fontsize=6, loc="best")
+            ax.xaxis.set_major_locator(FixedLocator([0, 25, 50, 75, 100]))
+            ax.yaxis.set_major_locator(MaxNLocator(nbins=4))
+    fig.supxlabel("% gait cycle from right heel strike", fontsize=8, y=0.12 / height)
+    axes[0][0].legend(fontsize=6, loc="upper right")
     fig.suptitle(
         f"{metrics.normative}: R² {metrics.r2_overall:.2f}, RMSE {metrics.rmse_sd_overall:.2f} "
         f"SD; speed {metrics.gait.speed_m_s:.2f} m/s",

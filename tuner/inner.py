@@ -112,9 +112,7 @@ def initial_guess(
         raise ValueError(f"--guess must be one of {', '.join(GUESS_KINDS)} or a solution file")
     # A locked coordinate (the lumbar of gait2d_locked_lumbar) is not the model's to move.
     curves = {
-        k: v
-        for k, v in kinematic_curves(normative).items()
-        if k in problem.model.coordinate_names
+        k: v for k, v in kinematic_curves(normative).items() if k in problem.model.coordinate_names
     }
     base = guesses.from_kinematics(problem, curves, speed_m_s)
     if kind == "normative":

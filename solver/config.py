@@ -38,7 +38,7 @@ class ProblemConfig:
         violation of a solution; smaller ones are not reported as a failure's cause.
     max_iterations : IPOPT ``max_iter`` (per attempt).
     max_wall_time_s : IPOPT ``max_wall_time`` [s] (per attempt), ``None`` for no limit.
-    retry : retry a failed solve once with the ``fallback`` strategy (:data:`STRATEGIES`).
+    retry : retry a failed solve once with the other strategy (``RETRY_STRATEGY``).
     ipopt_options : further IPOPT options as (name, value) pairs (names without the
         ``ipopt.`` prefix); they override the defaults.
     """

@@ -64,7 +64,9 @@ from solver.model import Model, load_model, model_content_hash
 from solver.pointwise import PointKernel, point_kernel
 from solver.solving import (
     INTERRUPTED_STATUS,
+    STRATEGIES,
     NonFiniteSolutionError,
+    cold_strategy,
     evaluate_points,
     solve,
 )
@@ -88,6 +90,7 @@ __all__ = [
     "ProblemConfig",
     "build_problem",
     "check_speed",
+    "cold_strategy",
     "config_dict",
     "evaluate_points",
     "get_problem",
@@ -97,14 +100,6 @@ __all__ = [
     "tracked_names",
 ]
 
-#: IPOPT set-ups of a solve (see :meth:`BuiltProblem.solver`). A cold start lowers μ
-#: monotonically from 0.01: from the reference walk, adaptive μ lowers μ by orders of
-#: magnitude in the first iterations, long before the gait is near a cot-led optimum,
-#: and the iterates then crawl along their bounds (``studies/benchmark_inner.py``, run
-#: at either setting, compares the two). A warm start, already near its optimum, keeps
-#: adaptive μ from a small μ. A failed first attempt is retried once with the other μ
-#: strategy (adaptive, from IPOPT's default μ) from the same initial point.
-STRATEGIES = ("cold", "warm", "fallback")
 #: IPOPT variants kept per NLP (the most recently used): each holds its own workspace,
 #: and per-trial budgets may make every trial's unique.
 SOLVER_VARIANTS_KEPT = 6
@@ -190,9 +185,9 @@ class BuiltProblem:
         return self.layout.control_names
 
     def solver(self, strategy: str) -> ca.Function:
-        """IPOPT on this NLP with one of :data:`STRATEGIES`: ``cold`` (monotone μ from
-        0.01), ``warm`` (keeps the initial point and multipliers), ``fallback`` (adaptive
-        μ, the second attempt after a failure).
+        """IPOPT on this NLP with one of :data:`STRATEGIES`: ``adaptive`` (adaptive μ from
+        IPOPT's default), ``monotone`` (monotone μ from 0.01), ``warm`` (keeps the initial
+        point and multipliers; adaptive μ from 1e-4).
 
         The variants share the problem's derivative Functions (built once, small) and are
         kept by strategy and :data:`IPOPT_FIELDS` for every configuration of this NLP
@@ -224,7 +219,7 @@ class BuiltProblem:
             }
             if self.config.max_wall_time_s is not None:
                 opts["ipopt.max_wall_time"] = float(self.config.max_wall_time_s)
-            if strategy == "cold":
+            if strategy == "monotone":
                 opts["ipopt.mu_strategy"] = "monotone"
                 opts["ipopt.mu_init"] = 0.01
             if strategy == "warm":

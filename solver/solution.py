@@ -385,7 +385,7 @@ class Violation:
 
 @dataclass(frozen=True)
 class Attempt:
-    """One IPOPT run of a solve: its strategy (``cold``, ``warm``, ``fallback``), status,
+    """One IPOPT run of a solve: its strategy (``adaptive``, ``monotone``, ``warm``), status,
     iterations and wall time [s]."""
 
     strategy: str

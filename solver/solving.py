@@ -26,6 +26,35 @@ if TYPE_CHECKING:
 INTERRUPTED_STATUS = "NonIpopt_Exception_Thrown"
 
 
+#: IPOPT set-ups of a solve (see :meth:`BuiltProblem.solver`): ``adaptive`` and
+#: ``monotone`` μ for a cold start, ``warm`` for a start with multipliers (adaptive μ
+#: from a small μ, the point kept). Which cold set-up a solve starts with depends on its
+#: weights (:func:`cold_strategy`); a failed first attempt is retried once with
+#: :data:`RETRY_STRATEGY` of it, from the same initial point.
+STRATEGIES = ("adaptive", "monotone", "warm")
+RETRY_STRATEGY = {"adaptive": "monotone", "monotone": "adaptive", "warm": "monotone"}
+#: The share of ``cot`` in the weighted typical sizes from which a cold solve lowers μ
+#: monotonically (:func:`cold_strategy`).
+EFFORT_SHARE = 0.5
+
+
+def cold_strategy(weights: dict[str, float]) -> str:
+    """The IPOPT set-up of a cold solve: ``monotone`` when ``cot`` carries at least
+    :data:`EFFORT_SHARE` of Σ wᵢ sᵢ (weights times typical sizes,
+    :func:`solver.criteria.typical_size`), else ``adaptive``.
+
+    From the reference walk, adaptive μ lowers μ by orders of magnitude in its first
+    iterations; a cot-led solve is then still far from its optimum, and its iterates
+    crawl along their bounds for hundreds of iterations. Monotone μ from 0.01 needs about
+    half as many there, but more where other criteria lead, which adaptive μ solves fast
+    (``studies/benchmark_inner.py`` compares the two on both sets).
+    """
+    full = criteria.validate_weights(weights)
+    sizes = {k: full[k] * criteria.TYPICAL[k] for k in criteria.CRITERIA}
+    total = sum(sizes.values())
+    return "monotone" if sizes["cot"] >= EFFORT_SHARE * total else "adaptive"
+
+
 class NonFiniteSolutionError(ArithmeticError):
     """IPOPT returned a point with non-finite variables or criteria: no gait to build.
 
@@ -79,7 +108,8 @@ def solve(
     }
     if warm:
         args.update(lam_x0=guess.lam_x, lam_g0=guess.lam_g)
-    strategies = ["warm" if warm else "cold"] + (["fallback"] if problem.config.retry else [])
+    first = "warm" if warm else cold_strategy(weights)
+    strategies = [first] + ([RETRY_STRATEGY[first]] if problem.config.retry else [])
     attempts: list[Attempt] = []
     for strategy in strategies:
         nlp_solver = problem.solver(strategy)

@@ -377,8 +377,10 @@ def umberger2010_terms(
     return MetabolicTerms(mass * h_am, zero, mass * h_sl, mass * w, mass * (heat + w))
 
 
-def _total_of(terms: Callable[..., MetabolicTerms]) -> MetabolicModel:
-    """The per-muscle rate [W] of a ``*_terms`` function with its default options."""
+def _total_of(terms: Callable[..., MetabolicTerms], options: Any = None) -> MetabolicModel:
+    """The per-muscle rate [W] of a ``*_terms`` function with ``options`` (its defaults
+    when ``None``)."""
+    extra = () if options is None else (options,)
 
     def rate(
         muscle: Muscle,
@@ -397,37 +399,16 @@ def _total_of(terms: Callable[..., MetabolicTerms]) -> MetabolicModel:
             fiber_velocity,
             active_fiber_force,
             fiber_force,
+            *extra,
         ).total
 
-    rate.__doc__ = f"Total of :func:`{terms.__name__}` with the default options [W]."
+    which = "the default options" if options is None else repr(options)
+    rate.__doc__ = f"Total of :func:`{terms.__name__}` with {which} [W]."
     return rate
 
 
-def bhargava2004_huber_terms(
-    muscle: Muscle,
-    excitation: Any,
-    activation: Any,
-    fiber_length: Any,
-    fiber_velocity: Any,
-    active_fiber_force: Any,
-    fiber_force: Any,
-) -> MetabolicTerms:
-    """:func:`bhargava2004_terms` with OpenSim's Huber switches [W]."""
-    huber = Bhargava2004Options(smoothing_type="huber")
-    return bhargava2004_terms(
-        muscle,
-        excitation,
-        activation,
-        fiber_length,
-        fiber_velocity,
-        active_fiber_force,
-        fiber_force,
-        huber,
-    )
-
-
 bhargava2004_rate = _total_of(bhargava2004_terms)
-bhargava2004_huber_rate = _total_of(bhargava2004_huber_terms)
+bhargava2004_huber_rate = _total_of(bhargava2004_terms, Bhargava2004Options(smoothing_type="huber"))
 umberger2010_rate = _total_of(umberger2010_terms)
 
 METABOLIC_MODELS: dict[str, MetabolicModel] = {

@@ -155,7 +155,7 @@ def test_ipopt_settings_share_one_build(monkeypatch: pytest.MonkeyPatch) -> None
 
 def test_solver_variants_are_bounded() -> None:
     def cold(cap: int) -> object:
-        return get_problem(ProblemConfig(intervals=MESH, max_iterations=cap)).solver("cold")
+        return get_problem(ProblemConfig(intervals=MESH, max_iterations=cap)).solver("adaptive")
 
     made = [cold(100 + i) for i in range(SOLVER_VARIANTS_KEPT + 2)]
     assert len(get_problem(ProblemConfig(intervals=MESH))._solvers) == SOLVER_VARIANTS_KEPT

@@ -191,7 +191,10 @@ def test_resume_continues_without_repeating_trials(tmp_path: Path) -> None:
 
 
 def test_ctrl_c_stops_the_workers_and_the_study_resumes(tmp_path: Path) -> None:
-    study_file = write_study(tmp_path, "stop", 8)
+    # Enough trials that two workers cannot finish them all between the poll that sees
+    # two complete and the signal: with eight, a fast machine sometimes did.
+    trials = 20
+    study_file = write_study(tmp_path, "stop", trials)
     url = f"sqlite:///{tmp_path / 'stop.db'}"
     command = [sys.executable, "-m", "tuner.cli", "tune", str(study_file), "--storage", url]
     tune = subprocess.Popen([*command, "--workers", "2"], cwd=tmp_path, stdout=subprocess.PIPE)
@@ -210,10 +213,10 @@ def test_ctrl_c_stops_the_workers_and_the_study_resumes(tmp_path: Path) -> None:
     tune.communicate(timeout=120)
     assert tune.returncode == 130
     finished = {t.number: t.params for t in complete(study)}
-    assert 2 <= len(finished) < 8
+    assert 2 <= len(finished) < trials
     assert not study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
     gaittune("tune", str(study_file), "--workers", "2", "--storage", url, cwd=tmp_path)
-    check_trials(study, 8)
+    check_trials(study, trials)
     # Nothing finished was lost or solved again.
     assert {n: p for n, p in ((t.number, t.params) for t in complete(study)) if n in finished} == (
         finished

@@ -191,13 +191,18 @@ def test_resume_continues_without_repeating_trials(tmp_path: Path) -> None:
 
 
 def test_ctrl_c_stops_the_workers_and_the_study_resumes(tmp_path: Path) -> None:
-    # Enough trials that two workers cannot finish them all between the poll that sees
-    # two complete and the signal: with eight, a fast machine sometimes did.
-    trials = 20
+    trials = 8
     study_file = write_study(tmp_path, "stop", trials)
     url = f"sqlite:///{tmp_path / 'stop.db'}"
     command = [sys.executable, "-m", "tuner.cli", "tune", str(study_file), "--storage", url]
-    tune = subprocess.Popen([*command, "--workers", "2"], cwd=tmp_path, stdout=subprocess.PIPE)
+    # As in a terminal: a test run started in the background by a shell without job
+    # control inherits SIGINT ignored, and so would `tune`, which would then finish.
+    tune = subprocess.Popen(
+        [*command, "--workers", "2"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     study: optuna.Study | None = None
     deadline = time.monotonic() + 600
     while time.monotonic() < deadline:

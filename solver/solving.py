@@ -43,11 +43,12 @@ def cold_strategy(weights: dict[str, float]) -> str:
     :data:`EFFORT_SHARE` of Σ wᵢ sᵢ (weights times typical sizes,
     :func:`solver.criteria.typical_size`), else ``adaptive``.
 
-    From the reference walk, adaptive μ lowers μ by orders of magnitude in its first
-    iterations; a cot-led solve is then still far from its optimum, and its iterates
-    crawl along their bounds for hundreds of iterations. Monotone μ from 0.01 needs about
+    From the reference walk, a cot-led solve with adaptive μ takes hundreds of
+    iterations, nearly all with a regularised Hessian; monotone μ from 0.01 needs about
     half as many there, but more where other criteria lead, which adaptive μ solves fast
-    (``studies/benchmark_inner.py`` compares the two on both sets).
+    (``studies/benchmark_inner.py``, run at either setting, compares the two on both
+    sets). Why monotone μ helps is not established: starting the solve nearer its
+    optimum (from a coarser mesh's) does not cut its iterations.
     """
     full = criteria.validate_weights(weights)
     sizes = {k: full[k] * criteria.TYPICAL[k] for k in criteria.CRITERIA}

@@ -66,7 +66,6 @@ from solver.solving import (
     INTERRUPTED_STATUS,
     STRATEGIES,
     NonFiniteSolutionError,
-    cold_strategy,
     evaluate_points,
     solve,
 )
@@ -90,7 +89,6 @@ __all__ = [
     "ProblemConfig",
     "build_problem",
     "check_speed",
-    "cold_strategy",
     "config_dict",
     "evaluate_points",
     "get_problem",
@@ -185,9 +183,9 @@ class BuiltProblem:
         return self.layout.control_names
 
     def solver(self, strategy: str) -> ca.Function:
-        """IPOPT on this NLP with one of :data:`STRATEGIES`: ``adaptive`` (adaptive μ from
-        IPOPT's default), ``monotone`` (monotone μ from 0.01), ``warm`` (keeps the initial
-        point and multipliers; adaptive μ from 1e-4).
+        """IPOPT on this NLP with one of :data:`STRATEGIES`: ``adaptive`` (adaptive μ, a
+        cold start), ``monotone`` (monotone μ, the retry after a failure), ``warm`` (keeps
+        the initial point and multipliers; adaptive μ from 1e-4).
 
         The variants share the problem's derivative Functions (built once, small) and are
         kept by strategy and :data:`IPOPT_FIELDS` for every configuration of this NLP
@@ -221,7 +219,6 @@ class BuiltProblem:
                 opts["ipopt.max_wall_time"] = float(self.config.max_wall_time_s)
             if strategy == "monotone":
                 opts["ipopt.mu_strategy"] = "monotone"
-                opts["ipopt.mu_init"] = 0.01
             if strategy == "warm":
                 opts.update(
                     {

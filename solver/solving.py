@@ -26,34 +26,16 @@ if TYPE_CHECKING:
 INTERRUPTED_STATUS = "NonIpopt_Exception_Thrown"
 
 
-#: IPOPT set-ups of a solve (see :meth:`BuiltProblem.solver`): ``adaptive`` and
-#: ``monotone`` μ for a cold start, ``warm`` for a start with multipliers (adaptive μ
-#: from a small μ, the point kept). Which cold set-up a solve starts with depends on its
-#: weights (:func:`cold_strategy`); a failed first attempt is retried once with
-#: :data:`RETRY_STRATEGY` of it, from the same initial point.
+#: IPOPT set-ups of a solve (see :meth:`BuiltProblem.solver`): ``adaptive`` μ for a cold
+#: start, ``warm`` for a start with multipliers (adaptive μ from a small μ, the point
+#: kept), and ``monotone`` μ (from IPOPT's default μ) for the retry of a failed attempt,
+#: from the same initial point. Adaptive μ is the faster on average; now and then it
+#: stalls where monotone μ gets through. Monotone μ from 0.01 as the first attempt of
+#: cot-led cold solves was measured (``studies/results/benchmark_inner_mu.json``) and not
+#: kept: it halved their iterations at 1.2 m/s, but at 1.26 m/s ``cot`` alone failed
+#: with it and again with adaptive μ, so that a study could not be normalised.
 STRATEGIES = ("adaptive", "monotone", "warm")
-RETRY_STRATEGY = {"adaptive": "monotone", "monotone": "adaptive", "warm": "monotone"}
-#: The share of ``cot`` in the weighted typical sizes from which a cold solve lowers μ
-#: monotonically (:func:`cold_strategy`).
-EFFORT_SHARE = 0.5
-
-
-def cold_strategy(weights: dict[str, float]) -> str:
-    """The IPOPT set-up of a cold solve: ``monotone`` when ``cot`` carries at least
-    :data:`EFFORT_SHARE` of Σ wᵢ sᵢ (weights times typical sizes,
-    :func:`solver.criteria.typical_size`), else ``adaptive``.
-
-    From the reference walk, a cot-led solve with adaptive μ takes hundreds of
-    iterations, nearly all with a regularised Hessian; monotone μ from 0.01 needs about
-    half as many there, but more where other criteria lead, which adaptive μ solves fast
-    (``studies/benchmark_inner.py``, run at either setting, compares the two on both
-    sets). Why monotone μ helps is not established: starting the solve nearer its
-    optimum (from a coarser mesh's) does not cut its iterations.
-    """
-    full = criteria.validate_weights(weights)
-    sizes = {k: full[k] * criteria.TYPICAL[k] for k in criteria.CRITERIA}
-    total = sum(sizes.values())
-    return "monotone" if sizes["cot"] >= EFFORT_SHARE * total else "adaptive"
+RETRY_STRATEGY = {"adaptive": "monotone", "warm": "monotone"}
 
 
 class NonFiniteSolutionError(ArithmeticError):
@@ -109,7 +91,7 @@ def solve(
     }
     if warm:
         args.update(lam_x0=guess.lam_x, lam_g0=guess.lam_g)
-    first = "warm" if warm else cold_strategy(weights)
+    first = "warm" if warm else "adaptive"
     strategies = [first] + ([RETRY_STRATEGY[first]] if problem.config.retry else [])
     attempts: list[Attempt] = []
     for strategy in strategies:

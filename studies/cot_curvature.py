@@ -35,7 +35,7 @@ from provenance import git_commit
 from solver import criteria, muscles, paths
 from solver import guess as guesses
 from solver.metabolics import Bhargava2004Options, bhargava2004_terms
-from solver.problem import BuiltProblem, ProblemConfig, _kernel, cold_strategy, get_problem, solve
+from solver.problem import BuiltProblem, ProblemConfig, _kernel, get_problem, solve
 from tuner.inner import targets
 from tuner.normative import load_normative
 
@@ -182,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     mean, weight = targets(problem, load_normative())
     start = guesses.from_reference(problem, SPEED)
     full = solve(problem, {"cot": 1.0}, start, SPEED, mean, weight)
-    history = problem.solver(cold_strategy({"cot": 1.0})).stats()["iterations"]
+    history = problem.solver("adaptive").stats()["iterations"]
     delta = np.asarray(history["regularization_size"], float)
     steps = np.asarray(history["d_norm"], float)
     result: dict[str, Any] = {

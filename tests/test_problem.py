@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import importlib.metadata
-import itertools
 import json
 import shutil
 import subprocess
@@ -27,7 +26,6 @@ from solver.problem import (
     SOLVER_VARIANTS_KEPT,
     BuiltProblem,
     ProblemConfig,
-    cold_strategy,
     get_problem,
     mirror_matrices,
     solve,
@@ -387,32 +385,6 @@ def test_no_retry_when_asked(problem: BuiltProblem) -> None:
     guess = guesses.from_kinematics(capped, kinematic_curves(load_normative()), SPEED)
     sol = solve(capped, {"muscle_activity": 1.0}, guess, SPEED)
     assert [a.strategy for a in sol.attempts] == ["adaptive"] and sol.iterations == 3
-
-
-def test_cold_strategy_follows_the_share_of_cot() -> None:
-    # Σ wᵢ sᵢ with the typical sizes: cot 2, muscle_activity 0.1, impact 1e4.
-    assert cold_strategy({"cot": 1.0}) == "monotone"
-    assert cold_strategy({"muscle_activity": 1.0}) == "adaptive"
-    assert cold_strategy({"tracking": 1.0}) == "adaptive"
-    # cot 2 against muscle_activity 20 × 0.1 = 2: exactly half is cot-led.
-    assert cold_strategy({"cot": 1.0, "muscle_activity": 20.0}) == "monotone"
-    assert cold_strategy({"cot": 1.0, "muscle_activity": 20.001}) == "adaptive"
-    assert cold_strategy({"cot": 1.0, "impact": 2e-4}) == "monotone"
-    assert cold_strategy({"cot": 1.0, "impact": 3e-4}) == "adaptive"
-    with pytest.raises(ValueError, match="positive weight"):
-        cold_strategy({"cot": 0.0, "muscle_activity": 0.0})
-    with pytest.raises(ValueError, match="unknown"):
-        cold_strategy({"walkiness": 1.0})
-
-
-def test_a_cot_led_cold_solve_lowers_mu_monotonically(problem: BuiltProblem) -> None:
-    capped = get_problem(ProblemConfig(intervals=MESH, max_iterations=3, retry=False))
-    guess = guesses.from_kinematics(capped, kinematic_curves(load_normative()), SPEED)
-    sol = solve(capped, {"cot": 1.0, "muscle_activity": 1.0}, guess, SPEED)
-    assert [a.strategy for a in sol.attempts] == ["monotone"]
-    # IPOPT's own record of μ: monotone μ starts at 0.01 and does not rise.
-    mu = capped.solver("monotone").stats()["iterations"]["mu"]
-    assert mu[0] == pytest.approx(0.01) and all(b <= a for a, b in itertools.pairwise(mu))
 
 
 def test_warm_start_carries_over_ipopt_settings_not_meshes(cold: GaitSolution) -> None:

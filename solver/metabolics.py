@@ -96,10 +96,11 @@ class Bhargava2004Options:
     each switch with ½ + ½ tanh(b x); ``"huber"`` turns the shortening heat, the clamp of
     negative total power and the minimum heat rate into convex ramps
     (:func:`solver.backend.huber_ramp`), so that the rate is convex in each switched
-    quantity. The tanh blend x·σ(x) is concave beyond |x| > 1.2/b, which is where a
-    nearly quiet muscle's negative energy rate sits; a solver then regularises its
-    Hessian on almost every iteration. The force-dependent shortening constant keeps its
-    tanh switch under ``"huber"``, as in OpenSim.
+    quantity, where the tanh blend x·σ(x) is concave beyond |x| > 1.2/b. Convexity there
+    does not make ``cot`` easier to solve: with ``"huber"`` IPOPT reached no optimum of
+    ``cot`` alone at 50 intervals (``studies/results/benchmark_inner_huber.json``). The
+    force-dependent shortening constant keeps its tanh switch under ``"huber"``, as in
+    OpenSim.
 
     Per-muscle parameters (OpenSim's ``Bhargava2004SmoothedMuscleMetabolics_MuscleParameters``
     defaults) are the same for every muscle here: 50 % slow-twitch fibres, activation

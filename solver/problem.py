@@ -229,7 +229,14 @@ class BuiltProblem:
                     }
                 )
             opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
-            found = ca.nlpsol("gait", "ipopt", self.nlp, opts)
+            try:
+                found = ca.nlpsol("gait", "ipopt", self.nlp, opts)
+            except RuntimeError as exc:
+                # CasADi checks the names (not the values) of IPOPT's options here.
+                if "No such IPOPT option" not in str(exc):
+                    raise
+                unknown = str(exc).rsplit("No such IPOPT option:", 1)[1].strip()
+                raise ValueError(f"ipopt_options: IPOPT has no option {unknown!r}") from None
         # Re-inserted last, so that the first is the least recently used.
         self._solvers[key] = found
         while len(self._solvers) > SOLVER_VARIANTS_KEPT:

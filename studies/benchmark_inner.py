@@ -232,6 +232,10 @@ def main(argv: list[str] | None = None) -> int:
             ipopt_options=ipopt,
         )
     )
+    try:
+        problem.solver("adaptive")
+    except ValueError as exc:
+        parser.error(f"--ipopt: {exc}")
     print(
         f"built {args.mesh} intervals ({args.scheme}) in {time.perf_counter() - t0:.1f} s; "
         f"{problem.lbx.size} variables, {problem.lbg.size} constraints",

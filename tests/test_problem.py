@@ -380,6 +380,12 @@ def test_failed_solve_is_a_result_that_says_why(problem: BuiltProblem) -> None:
     assert sol.primal_infeasibility > 1e-6
 
 
+def test_an_unknown_ipopt_option_is_named() -> None:
+    bad = get_problem(ProblemConfig(intervals=MESH, ipopt_options=(("mu_stratgy", "monotone"),)))
+    with pytest.raises(ValueError, match="ipopt_options: IPOPT has no option 'mu_stratgy'"):
+        bad.solver("adaptive")
+
+
 def test_no_retry_when_asked(problem: BuiltProblem) -> None:
     capped = get_problem(ProblemConfig(intervals=MESH, max_iterations=3, retry=False))
     guess = guesses.from_kinematics(capped, kinematic_curves(load_normative()), SPEED)

@@ -19,10 +19,17 @@ ROT_SPEED_MAX = 20.0
 TRANS_SPEED_BOUNDS = {"pelvis_tx": (0.0, 4.0), "pelvis_ty": (-2.0, 2.0)}
 ROT_ACC_MAX = 800.0
 TRANS_ACC_MAX = 80.0
+#: A compliant tendon's normalised force F̃_T [-] (its curve's domain starts at −0.2; a
+#: tendon does not push) and its rate [1/s] (De Groote et al. 2016, Ann Biomed Eng, bound
+#: and scale it alike).
+TENDON_FORCE_BOUNDS = (0.0, 5.0)
+TENDON_FORCE_RATE_MAX = 100.0
+TENDON_FORCE_RATE_SCALE = 10.0
 
 
 def variable_bounds(model: Model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Lower/upper bounds of the states (q, q̇, a) and the controls (e, τ_act, q̈) [SI]."""
+    """Lower/upper bounds of the states (q, q̇, a, F̃_T) and the controls (e, τ_act, q̈,
+    dF̃_T/dt) [SI]."""
     q_lo, q_hi, v_lo, v_hi, acc = [], [], [], [], []
     for c in model.coordinates:
         lo, hi = c.working_range
@@ -43,10 +50,13 @@ def variable_bounds(model: Model) -> tuple[np.ndarray, np.ndarray, np.ndarray, n
     a_hi = [m.max_control for m in model.muscles]
     t_lo = [a.min_control * a.optimal_force for a in model.actuators]
     t_hi = [a.max_control * a.optimal_force for a in model.actuators]
-    x_lo = np.array(q_lo + v_lo + a_lo)
-    x_hi = np.array(q_hi + v_hi + a_hi)
-    u_lo = np.array(a_lo + t_lo + [-a for a in acc])
-    u_hi = np.array(a_hi + t_hi + acc)
+    n_ft = len(model.compliant_muscle_names)
+    f_lo, f_hi = [TENDON_FORCE_BOUNDS[0]] * n_ft, [TENDON_FORCE_BOUNDS[1]] * n_ft
+    r_hi = [TENDON_FORCE_RATE_MAX] * n_ft
+    x_lo = np.array(q_lo + v_lo + a_lo + f_lo)
+    x_hi = np.array(q_hi + v_hi + a_hi + f_hi)
+    u_lo = np.array(a_lo + t_lo + [-a for a in acc] + [-r for r in r_hi])
+    u_hi = np.array(a_hi + t_hi + acc + r_hi)
     return x_lo, x_hi, u_lo, u_hi
 
 
@@ -60,7 +70,9 @@ def scales(model: Model) -> tuple[np.ndarray, np.ndarray]:
     qddot = np.where(rot, 50.0, 10.0)
     act = np.ones(len(model.muscles))
     tau = np.full(len(model.actuators), 50.0)
-    return np.concatenate([q, qdot, act]), np.concatenate([act, tau, qddot])
+    n_ft = len(model.compliant_muscle_names)
+    ft, dft = np.ones(n_ft), np.full(n_ft, TENDON_FORCE_RATE_SCALE)
+    return np.concatenate([q, qdot, act, ft]), np.concatenate([act, tau, qddot, dft])
 
 
 def check_speed(speed_m_s: float) -> float:

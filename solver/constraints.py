@@ -48,13 +48,18 @@ class Constraints:
 
 
 def mirror_matrices(model: Model) -> tuple[np.ndarray, np.ndarray]:
-    """Permutations swapping legs: of the states (q, q̇, a) and of the controls (e, τ, q̈)."""
-    pq = np.eye(len(model.coordinates))[mirror_indices(model.coordinate_names)]
-    pm = np.eye(len(model.muscles))[mirror_indices(model.muscle_names)]
-    pa = np.eye(len(model.actuators))[mirror_indices(tuple(a.name for a in model.actuators))]
-    px = ca.diagcat(pq, pq, pm).full()
-    pu = ca.diagcat(pm, pa, pq).full() if len(model.actuators) else ca.diagcat(pm, pq).full()
-    return px, pu
+    """Permutations swapping legs: of the states (q, q̇, a, F̃_T) and of the controls (e, τ,
+    q̈, dF̃_T/dt)."""
+
+    def swap(names: tuple[str, ...]) -> np.ndarray:
+        return np.eye(len(names))[mirror_indices(names)]
+
+    pq, pm = swap(model.coordinate_names), swap(model.muscle_names)
+    pa = swap(tuple(a.name for a in model.actuators))
+    pt = swap(model.compliant_muscle_names)
+    blocks_x = [b for b in (pq, pq, pm, pt) if b.size]
+    blocks_u = [b for b in (pm, pa, pq, pt) if b.size]
+    return ca.diagcat(*blocks_x).full(), ca.diagcat(*blocks_u).full()
 
 
 def _bound(value: float | np.ndarray, rows: int, cols: int) -> np.ndarray:
@@ -138,6 +143,14 @@ def gait_constraints(
                 "periodic_controls",
                 layout.control_names[:nc],
                 ut[:nc, -1] - ca.mtimes(ca.DM(pu[:nc, :nc]), ut[:nc, 0]),
+                0.0,
+                0.0,
+            ),
+            # Compliant tendons carry what their fibres pull (De Groote et al. 2016).
+            (
+                "equilibrium",
+                tuple(f"equilibrium:{m}" for m in model.compliant_muscle_names),
+                part("equilibrium"),
                 0.0,
                 0.0,
             ),

@@ -131,14 +131,23 @@ def _resting_muscles(
     q = _clip_rows(problem, q, "q:")
     qdot = _clip_rows(problem, qdot, "qdot:")
     qddot = _clip_rows(problem, qddot, "qddot:")
-    states = np.vstack([q, qdot, np.full((nm, n), GUESS_ACTIVATION)])
-    controls = np.vstack([np.full((nm, n), GUESS_ACTIVATION), np.zeros((na, n)), qddot])
+    ft, dft = _resting_tendons(problem, n)
+    states = np.vstack([q, qdot, np.full((nm, n), GUESS_ACTIVATION), ft])
+    controls = np.vstack([np.full((nm, n), GUESS_ACTIVATION), np.zeros((na, n)), qddot, dft])
     return Guess(states, controls, duration_s, speed_m_s)
+
+
+def _resting_tendons(problem: BuiltProblem, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Compliant tendons' normalised forces and rates at ``n`` points: each tendon carries
+    what a muscle at :data:`GUESS_ACTIVATION` pulls near its optimal length (F̃_T ≈ a),
+    steadily; the equilibrium rows then start close to zero."""
+    n_ft = len(problem.model.compliant_muscle_names)
+    return np.full((n_ft, n), GUESS_ACTIVATION), np.zeros((n_ft, n))
 
 
 def _clip_rows(problem: BuiltProblem, values: np.ndarray, prefix: str) -> np.ndarray:
     """Clip rows of states or controls named ``prefix…`` to their SI bounds."""
-    in_states = prefix in ("q:", "qdot:", "a:")
+    in_states = prefix in ("q:", "qdot:", "a:", "ft:")
     names = problem.state_names if in_states else problem.control_names
     lo, hi = problem.x_bounds if in_states else problem.u_bounds
     rows = [i for i, s in enumerate(names) if s.startswith(prefix)]
@@ -317,7 +326,10 @@ def resample_solution(
     e = resample(cycle.excitations)
     tau = resample(solution.actuator_torques) if na else np.zeros((0, len(t)))
     qddot = np.gradient(qdot, t, axis=1)
-    return duration, cycle.speed_m_s, np.vstack([q, qdot, a]), np.vstack([e, tau, qddot])
+    # A solution's cycle carries no tendon forces: on another mesh they start at rest.
+    ft, dft = _resting_tendons(problem, len(t))
+    states, controls = np.vstack([q, qdot, a, ft]), np.vstack([e, tau, qddot, dft])
+    return duration, cycle.speed_m_s, states, controls
 
 
 #: Coordinates of joints that the reference walk's model (``2D_gait.osim``) welds at

@@ -3,9 +3,10 @@
 As opty documents its decision vector, the blocks in order:
 
 - w = [T, (v), vec(X), vec(U)]: the half cycle's duration T [s], the speed v [m/s] when it
-  is free, the states X [n_x × n_points] = (q, q̇, a) and the controls U [n_u × n_points]
-  = (e, τ_act, q̈), each matrix stored column by column (one point after the other) and
-  each variable divided by its scale (:func:`solver.bounds.scales`);
+  is free, the states X [n_x × n_points] = (q, q̇, a, F̃_T) and the controls U
+  [n_u × n_points] = (e, τ_act, q̈, dF̃_T/dt), each matrix stored column by column (one
+  point after the other) and each variable divided by its scale
+  (:func:`solver.bounds.scales`);
 - p = [w_crit, v, vec(Ȳ), vec(W)]: the weight of each criterion (in
   :data:`solver.criteria.CRITERIA` order), the imposed speed [m/s] (unused when the speed
   is free), the tracking targets' mean Ȳ and weight W [n_track × n_points]
@@ -33,20 +34,24 @@ SPEED = "speed"
 
 
 def state_names(model: Model) -> tuple[str, ...]:
-    """Labels of the states (q, q̇, a), e.g. ``q:hip_flexion_r``, ``a:soleus_r``."""
+    """Labels of the states (q, q̇, a, F̃_T), e.g. ``q:hip_flexion_r``, ``a:soleus_r``,
+    ``ft:soleus_r`` (the normalised tendon force of a compliant tendon)."""
     return (
         tuple(f"q:{c}" for c in model.coordinate_names)
         + tuple(f"qdot:{c}" for c in model.coordinate_names)
         + tuple(f"a:{m}" for m in model.muscle_names)
+        + tuple(f"ft:{m}" for m in model.compliant_muscle_names)
     )
 
 
 def control_names(model: Model) -> tuple[str, ...]:
-    """Labels of the controls (e, τ_act, q̈), e.g. ``e:soleus_r``, ``tau:lumbar``."""
+    """Labels of the controls (e, τ_act, q̈, dF̃_T/dt), e.g. ``e:soleus_r``, ``tau:lumbar``,
+    ``dft:soleus_r``."""
     return (
         tuple(f"e:{m}" for m in model.muscle_names)
         + tuple(f"tau:{a.name}" for a in model.actuators)
         + tuple(f"qddot:{c}" for c in model.coordinate_names)
+        + tuple(f"dft:{m}" for m in model.compliant_muscle_names)
     )
 
 

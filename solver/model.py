@@ -19,11 +19,13 @@ from typing import Any, TypeVar
 DEFAULT_MODEL_PATH = Path(__file__).parent / "models" / "gait2d.json"
 #: The built-in models by name (see ``solver/models/README.md``): OpenSim's planar gait
 #: model, the same with its lumbar joint locked (the 9 degrees of freedom of Veerkamp et
-#: al. 2021, J Biomech), and the same with toe joints (``studies/derive_toe_model.py``).
+#: al. 2021, J Biomech), the same with toe joints (``studies/derive_toe_model.py``) and the
+#: same with compliant Achilles tendons (``studies/derive_achilles_model.py``).
 BUILTIN_MODELS = {
     "gait2d": DEFAULT_MODEL_PATH,
     "gait2d_locked_lumbar": DEFAULT_MODEL_PATH.with_name("gait2d_locked_lumbar.json"),
     "gait2d_toes": DEFAULT_MODEL_PATH.with_name("gait2d_toes.json"),
+    "gait2d_achilles": DEFAULT_MODEL_PATH.with_name("gait2d_achilles.json"),
 }
 
 
@@ -284,6 +286,11 @@ class Model:
     @property
     def muscle_names(self) -> tuple[str, ...]:
         return tuple(m.name for m in self.muscles)
+
+    @property
+    def compliant_muscle_names(self) -> tuple[str, ...]:
+        """The muscles with a compliant tendon, in the model's order."""
+        return tuple(m.name for m in self.muscles if not m.ignore_tendon_compliance)
 
     @property
     def mass(self) -> float:

@@ -1,4 +1,4 @@
-"""DeGroote–Fregly 2016 muscle model with a rigid tendon, as OpenSim computes it.
+"""DeGroote–Fregly 2016 muscle model, rigid or compliant tendon, as OpenSim computes it.
 
 Every function works on floats, numpy arrays and CasADi SX/MX alike (elementary functions
 come from :mod:`solver.backend`; there is no Python branching on values), so the same code
@@ -104,26 +104,88 @@ def force_velocity(norm_fiber_velocity: Any) -> Any:
     return _FV_D1 * bk.log(t + bk.sqrt(t**2 + 1.0)) + _FV_D4
 
 
-def rigid_tendon_fiber_kinematics(
+# Tendon force–length curve constants, as OpenSim's DeGrooteFregly2016Muscle sets them
+# (the paper's supplement has c2 = 0.995, c3 = 0.250; OpenSim makes the curve zero at the
+# slack length).
+_TENDON_C1 = 0.2
+_TENDON_C2 = 1.0
+_TENDON_C3 = 0.2
+
+
+def tendon_stiffness(strain_at_one_norm_force: float) -> float:
+    """Shape factor k_T of the tendon force–length curve [-].
+
+    ``k_T = ln((1 + c3)/c1) / ε₀``, so that the normalised tendon force is 1 at the strain
+    ε₀ (OpenSim's ``tendon_strain_at_one_norm_force``; De Groote et al. 2016, Ann Biomed
+    Eng, supplement, with OpenSim's constants).
+    """
+    if not strain_at_one_norm_force > 0:
+        raise ValueError(
+            f"tendon strain at one normalised force must be positive, got "
+            f"{strain_at_one_norm_force!r}"
+        )
+    return float(bk.log((1.0 + _TENDON_C3) / _TENDON_C1)) / strain_at_one_norm_force
+
+
+def tendon_force_length(norm_tendon_length: Any, strain_at_one_norm_force: float) -> Any:
+    """Normalised tendon force f_T(l̃_T) = c1 exp(k_T (l̃_T − c2)) − c3 [-]
+    (:func:`tendon_stiffness`); 0 at the slack length, 1 at strain ε₀."""
+    k = tendon_stiffness(strain_at_one_norm_force)
+    return _TENDON_C1 * bk.exp(k * (norm_tendon_length - _TENDON_C2)) - _TENDON_C3
+
+
+def tendon_kinematics(
+    norm_tendon_force: Any,
+    norm_tendon_force_rate: Any,
+    tendon_slack_length: float,
+    strain_at_one_norm_force: float,
+) -> tuple[Any, Any]:
+    """Tendon length and lengthening speed of a compliant tendon from its normalised force.
+
+    The inverse of :func:`tendon_force_length`, ``l̃_T = ln((F̃_T + c3)/c1)/k_T + c2``, and
+    its time derivative ``dl̃_T/dt = (dF̃_T/dt) / (k_T (F̃_T + c3))``: the implicit
+    formulation of De Groote et al. (2016, Ann Biomed Eng), whose states are F̃_T and
+    whose controls are its rate.
+
+    Parameters
+    ----------
+    norm_tendon_force : F̃_T = F_T / F_max [-], > −c3.
+    norm_tendon_force_rate : dF̃_T/dt [1/s].
+    tendon_slack_length : l_TS [m].
+    strain_at_one_norm_force : ε₀ [-].
+
+    Returns
+    -------
+    (tendon_length [m], tendon_lengthening_speed [m/s])
+    """
+    k = tendon_stiffness(strain_at_one_norm_force)
+    norm_length = bk.log((norm_tendon_force + _TENDON_C3) / _TENDON_C1) / k + _TENDON_C2
+    speed = norm_tendon_force_rate / (k * (norm_tendon_force + _TENDON_C3))
+    return tendon_slack_length * norm_length, tendon_slack_length * speed
+
+
+def fiber_kinematics(
     l_mt: Any,
     v_mt: Any,
     optimal_fiber_length: float,
-    tendon_slack_length: float,
+    tendon_length: Any,
+    tendon_speed: Any,
     pennation_angle_at_optimal: float,
 ) -> tuple[Any, Any, Any]:
-    """Fibre length and velocity of a rigid-tendon muscle with constant-thickness pennation.
+    """Fibre length and velocity with constant-thickness pennation, from the tendon's.
 
-    The tendon keeps its slack length, so the fibre's projection on the tendon line is
-    ``l_MT − l_TS``; the fibre's width ``w = l_opt sin(α_opt)`` is constant, so
-    ``l_M = sqrt((l_MT − l_TS)² + w²)``, ``cos α = (l_MT − l_TS)/l_M`` and
-    ``v_M = v_MT cos α`` (the time derivative of l_M). As OpenSim computes it in
-    ``calcMuscleLengthInfoHelper``/``calcFiberVelocityInfoHelper``.
+    The fibre's projection on the tendon line is ``l_MT − l_T``; the fibre's width
+    ``w = l_opt sin(α_opt)`` is constant, so ``l_M = sqrt((l_MT − l_T)² + w²)``,
+    ``cos α = (l_MT − l_T)/l_M`` and ``v_M = (v_MT − v_T) cos α`` (the time derivative of
+    l_M). As OpenSim computes it in ``calcMuscleLengthInfoHelper``/
+    ``calcFiberVelocityInfoHelper``. A rigid tendon has ``l_T = l_TS`` and ``v_T = 0``.
 
     Parameters
     ----------
     l_mt : muscle–tendon length [m].
     v_mt : muscle–tendon lengthening speed [m/s].
-    optimal_fiber_length, tendon_slack_length : [m].
+    optimal_fiber_length : [m].
+    tendon_length, tendon_speed : l_T [m] and its lengthening speed v_T [m/s].
     pennation_angle_at_optimal : [rad].
 
     Returns
@@ -131,10 +193,10 @@ def rigid_tendon_fiber_kinematics(
     (fiber_length [m], fiber_velocity [m/s], cos_pennation [-])
     """
     width = optimal_fiber_length * float(bk.sin(pennation_angle_at_optimal))
-    along = l_mt - tendon_slack_length
+    along = l_mt - tendon_length
     fiber_length = bk.sqrt(along**2 + width**2)
     cos_pennation = along / fiber_length
-    return fiber_length, v_mt * cos_pennation, cos_pennation
+    return fiber_length, (v_mt - tendon_speed) * cos_pennation, cos_pennation
 
 
 class FiberForces(NamedTuple):
@@ -214,14 +276,29 @@ class MuscleTendonState(NamedTuple):
     """ṽ = v_M / (v_max l_opt) [-]."""
     cos_pennation: Any
     """cos α [-]."""
+    equilibrium: Any
+    """F̃_T − F_M cos α / F_max [-], OpenSim's ``calcEquilibriumResidual``: zero when the
+    fibre and the tendon carry the same force; identically zero for a rigid tendon."""
 
 
-def muscle_tendon_force(muscle: Muscle, activation: Any, l_mt: Any, v_mt: Any) -> MuscleTendonState:
-    """Tendon force of a rigid-tendon DeGroote–Fregly 2016 muscle, with its fibre state.
+def muscle_tendon_force(
+    muscle: Muscle,
+    activation: Any,
+    l_mt: Any,
+    v_mt: Any,
+    norm_tendon_force: Any = None,
+    norm_tendon_force_rate: Any = None,
+) -> MuscleTendonState:
+    """Tendon force of a DeGroote–Fregly 2016 muscle, with its fibre state.
 
-    Combines :func:`rigid_tendon_fiber_kinematics` and :func:`fiber_forces`; the tendon
-    force is the fibre force projected on the tendon, ``F_T = F_M cos α`` (OpenSim's
-    ``tendonForce = fiberForceAlongTendon`` when ``ignore_tendon_compliance``).
+    Rigid tendon (``ignore_tendon_compliance``): the tendon keeps its slack length and
+    carries the fibre force projected on it, ``F_T = F_M cos α`` (OpenSim's
+    ``tendonForce = fiberForceAlongTendon``). Compliant tendon: the implicit formulation
+    of De Groote et al. (2016, Ann Biomed Eng) — the tendon's normalised force F̃_T and its
+    rate are given (a state and a control of the optimal control problem), the tendon
+    force is ``F_max F̃_T``, the tendon's length follows from its force–length curve and
+    the fibre's from the path, and :attr:`MuscleTendonState.equilibrium` is the residual
+    the problem constrains to zero.
 
     Parameters
     ----------
@@ -229,20 +306,37 @@ def muscle_tendon_force(muscle: Muscle, activation: Any, l_mt: Any, v_mt: Any) -
     activation : a [-].
     l_mt : muscle–tendon length [m].
     v_mt : muscle–tendon lengthening speed [m/s].
+    norm_tendon_force, norm_tendon_force_rate : F̃_T [-] and dF̃_T/dt [1/s]; required for
+        a compliant tendon, refused for a rigid one.
 
     Raises
     ------
     ValueError
-        For a compliant-tendon muscle (not modelled: every muscle of ``2D_gait.osim`` has
-        ``ignore_tendon_compliance``).
+        A compliant tendon without F̃_T and its rate, or a rigid one with them.
     """
-    if not muscle.ignore_tendon_compliance:
-        raise ValueError(f"muscle {muscle.name!r}: compliant tendons are not supported")
-    l_m, v_m, cos_a = rigid_tendon_fiber_kinematics(
+    given = norm_tendon_force is not None and norm_tendon_force_rate is not None
+    if muscle.ignore_tendon_compliance:
+        if norm_tendon_force is not None or norm_tendon_force_rate is not None:
+            raise ValueError(f"muscle {muscle.name!r} has a rigid tendon: no tendon force state")
+        l_t, v_t = muscle.tendon_slack_length, 0.0
+    elif not given:
+        raise ValueError(
+            f"muscle {muscle.name!r} has a compliant tendon: its normalised tendon force "
+            "and its rate are required"
+        )
+    else:
+        l_t, v_t = tendon_kinematics(
+            norm_tendon_force,
+            norm_tendon_force_rate,
+            muscle.tendon_slack_length,
+            muscle.tendon_strain_at_one_norm_force,
+        )
+    l_m, v_m, cos_a = fiber_kinematics(
         l_mt,
         v_mt,
         muscle.optimal_fiber_length,
-        muscle.tendon_slack_length,
+        l_t,
+        v_t,
         muscle.pennation_angle_at_optimal,
     )
     norm_l = l_m / muscle.optimal_fiber_length
@@ -257,7 +351,12 @@ def muscle_tendon_force(muscle: Muscle, activation: Any, l_mt: Any, v_mt: Any) -
         muscle.passive_fiber_strain_at_one_norm_force,
         muscle.ignore_passive_fiber_force,
     )
-    return MuscleTendonState(forces.total * cos_a, forces, l_m, v_m, norm_l, norm_v, cos_a)
+    along = forces.total * cos_a
+    if muscle.ignore_tendon_compliance:
+        return MuscleTendonState(along, forces, l_m, v_m, norm_l, norm_v, cos_a, 0.0 * along)
+    tendon = muscle.max_isometric_force * norm_tendon_force
+    residual = norm_tendon_force - along / muscle.max_isometric_force
+    return MuscleTendonState(tendon, forces, l_m, v_m, norm_l, norm_v, cos_a, residual)
 
 
 def activation_rate(

@@ -3,7 +3,10 @@
 Implicit skeleton dynamics (Falisse et al. 2019, PLOS One; Falisse et al., *Computationally
 efficient predictive muscle-driven simulations of 3D walking*, congress abstract): q̈ is a
 control and the inverse-dynamics residual ``ID(q, q̇, q̈, F_contact) − τ_muscles −
-τ_actuators − τ_springs − τ_knee_limit`` is a path constraint. Everything a criterion or a
+τ_actuators − τ_springs − τ_knee_limit`` is a path constraint. A compliant tendon adds its
+normalised force F̃_T as a state and its rate as a control, and the muscle's equilibrium
+F̃_T − F_M cos α / F_max as another path constraint (De Groote et al. 2016, Ann Biomed Eng,
+the implicit formulation). Everything a criterion or a
 report needs at a node is an output of the same function, so the NLP evaluates the model
 once per point.
 """
@@ -11,6 +14,7 @@ once per point.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 
@@ -18,7 +22,7 @@ from solver import contact, metabolics, muscles, paths, skeleton
 from solver.model import Model
 from solver.sides import LEFT, RIGHT, SIDE_SUFFIXES, side_of
 
-INPUTS = ("q", "qdot", "qddot", "a", "e", "tau_act")
+INPUTS = ("q", "qdot", "qddot", "a", "e", "tau_act", "ft", "dft")
 OUTPUTS = (
     "residual",
     "adot",
@@ -31,22 +35,51 @@ OUTPUTS = (
     "moments",
     "muscle_force",
     "actuator_power",
+    "equilibrium",
 )
 
 
 @dataclass(frozen=True)
 class NodeLayout:
-    """Sizes of the node function's inputs (``n_q``, ``n_m`` muscles, ``n_act`` actuators)."""
+    """Sizes of the node function's inputs (``n_q``, ``n_m`` muscles, ``n_act`` actuators,
+    ``n_ft`` compliant tendons)."""
 
     n_q: int
     n_m: int
     n_act: int
+    n_ft: int
+
+    def states(self, x: Any) -> dict[str, Any]:
+        """The node's state inputs from a column (or matrix) of states (q, q̇, a, F̃_T)."""
+        nq, nm = self.n_q, self.n_m
+        return {
+            "q": x[:nq],
+            "qdot": x[nq : 2 * nq],
+            "a": x[2 * nq : 2 * nq + nm],
+            "ft": x[2 * nq + nm : 2 * nq + nm + self.n_ft],
+        }
+
+    def controls(self, u: Any) -> dict[str, Any]:
+        """The node's control inputs from a column (or matrix) of controls
+        (e, τ_act, q̈, dF̃_T/dt)."""
+        nm, na, nq = self.n_m, self.n_act, self.n_q
+        return {
+            "e": u[:nm],
+            "tau_act": u[nm : nm + na],
+            "qddot": u[nm + na : nm + na + nq],
+            "dft": u[nm + na + nq : nm + na + nq + self.n_ft],
+        }
 
 
 def node_layout(model: Model) -> NodeLayout:
-    """The sizes of :func:`node_function`'s inputs for ``model``: its coordinates, muscles
-    and actuators."""
-    return NodeLayout(len(model.coordinates), len(model.muscles), len(model.actuators))
+    """The sizes of :func:`node_function`'s inputs for ``model``: its coordinates, muscles,
+    actuators and compliant tendons."""
+    return NodeLayout(
+        len(model.coordinates),
+        len(model.muscles),
+        len(model.actuators),
+        len(model.compliant_muscle_names),
+    )
 
 
 def foot_of(segment: str) -> int:
@@ -69,7 +102,10 @@ def knee_coordinates(model: Model) -> tuple[str, str]:
 
 
 def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Function:
-    """Named CasADi Function ``node(q, qdot, qddot, a, e, tau_act) -> (...)``.
+    """Named CasADi Function ``node(q, qdot, qddot, a, e, tau_act, ft, dft) -> (...)``.
+
+    ``ft`` and ``dft`` are the compliant tendons' normalised forces F̃_T [-] and their
+    rates [1/s] (``Model.compliant_muscle_names``; empty for a model of rigid tendons).
 
     Outputs
     -------
@@ -85,6 +121,7 @@ def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Fun
         [N·m | N].
     muscle_force : [n_m] tendon forces [N].
     actuator_power : [n_act] mechanical power of each actuator, τ·q̇ [W].
+    equilibrium : [n_ft] each compliant tendon's F̃_T − F_M cos α / F_max [-].
     """
     lay = node_layout(model)
     rate_fn = metabolics.metabolic_model(metabolic_model)
@@ -94,6 +131,9 @@ def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Fun
     a = ca.SX.sym("a", lay.n_m)
     e = ca.SX.sym("e", lay.n_m)
     tau_act = ca.SX.sym("tau_act", lay.n_act)
+    ft = ca.SX.sym("ft", lay.n_ft)
+    dft = ca.SX.sym("dft", lay.n_ft)
+    tendon = {name: k for k, name in enumerate(model.compliant_muscle_names)}
 
     kin = skeleton.segment_kinematics(model, q, qdot, qddot)
     external, grf_parts, gaps = [], [[0, 0], [0, 0]], []
@@ -113,11 +153,18 @@ def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Fun
     tau_id = ca.vertcat(*skeleton.inverse_dynamics(model, q, qdot, qddot, external))
 
     moments = [ca.SX(0)] * lay.n_q
-    forces, rates = [], []
+    forces, rates, equilibrium = [], [], []
     for i, m in enumerate(model.muscles):
         l_mt = paths.muscle_tendon_length(model, m, q)
         v_mt = paths.lengthening_speed(model, m, q, qdot)
-        st = muscles.muscle_tendon_force(m, a[i], l_mt, v_mt)
+        k = tendon.get(m.name)
+        st = (
+            muscles.muscle_tendon_force(m, a[i], l_mt, v_mt)
+            if k is None
+            else muscles.muscle_tendon_force(m, a[i], l_mt, v_mt, ft[k], dft[k])
+        )
+        if k is not None:
+            equilibrium.append(st.equilibrium)
         for name, r in paths.moment_arms(model, m, q).items():
             j = model.coordinate_index(name)
             moments[j] = moments[j] + r * st.tendon_force
@@ -149,7 +196,7 @@ def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Fun
 
     return ca.Function(
         "node",
-        [q, qdot, qddot, a, e, tau_act],
+        [q, qdot, qddot, a, e, tau_act, ft, dft],
         [
             tau_id - moments_v,
             adot,
@@ -162,6 +209,7 @@ def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Fun
             moments_v,
             ca.vertcat(*forces),
             ca.vertcat(*act_power),
+            ca.vertcat(*equilibrium) if equilibrium else ca.SX(0, 1),
         ],
         list(INPUTS),
         list(OUTPUTS),

@@ -29,9 +29,10 @@ from solver.model import Model
 from solver.node import node_function, node_layout
 
 #: Parts of ψ, in order: T·ẋ over the state scales (defects), the scaled inverse-dynamics
-#: residual, each sphere's gap [m], each criterion's contribution at the point (its value
-#: if the whole cycle looked like this point), the regularisation integrand.
-PARTS = ("t_xdot", "residual", "gap", "criteria", "regularisation")
+#: residual, each compliant tendon's equilibrium residual [-], each sphere's gap [m], each
+#: criterion's contribution at the point (its value if the whole cycle looked like this
+#: point), the regularisation integrand.
+PARTS = ("t_xdot", "residual", "equilibrium", "gap", "criteria", "regularisation")
 
 
 @dataclass(frozen=True)
@@ -94,23 +95,24 @@ def point_kernel(
     Parameters
     ----------
     model, metabolic_model : the model and the ``cot`` metabolic model key.
-    x_scale, u_scale : scales of the states (q, q̇, a) and controls (e, τ, q̈) [SI].
+    x_scale, u_scale : scales of the states (q, q̇, a, F̃_T) and controls (e, τ, q̈,
+        dF̃_T/dt) [SI].
     effort_scale : τ_max of each actuator [N·m] (its effort is τ/τ_max).
     n_track : length of the tracked vector (GRF in body weights, q, e).
     """
     lay = node_layout(model)
-    nq, nm, na = lay.n_q, lay.n_m, lay.n_act
+    na = lay.n_act
     n_x, n_u = len(x_scale), len(u_scale)
     node = node_function(model, metabolic_model)
     z = ca.SX.sym("z", n_x + n_u)
     s = ca.SX.sym("s", 2)
     pk = ca.SX.sym("pk", 2 * n_track)
-    x = z[:n_x] * ca.DM(x_scale)
-    u = z[n_x:] * ca.DM(u_scale)
-    q, qdot, a = x[:nq], x[nq : 2 * nq], x[2 * nq :]
-    e, tau, qddot = u[:nm], u[nm : nm + na], u[nm + na :]
+    x = lay.states(z[:n_x] * ca.DM(x_scale))
+    u = lay.controls(z[n_x:] * ca.DM(u_scale))
+    q, qdot, a = x["q"], x["qdot"], x["a"]
+    e, tau, qddot = u["e"], u["tau_act"], u["qddot"]
     duration, speed = s[0], s[1]
-    out = node(q=q, qdot=qdot, qddot=qddot, a=a, e=e, tau_act=tau)
+    out = node(**x, **u)
 
     tracked = ca.vertcat(out["grf"] / body_weight(model), q, e)
     effort = tau / ca.DM(effort_scale) if na else ca.SX.zeros(1)
@@ -121,8 +123,9 @@ def point_kernel(
     reg_row = ca.sumsqr(e) + ca.sumsqr(qddot / 100.0) + ca.sumsqr(effort)
 
     parts = {
-        "t_xdot": duration * ca.vertcat(qdot, qddot, out["adot"]) / ca.DM(x_scale),
+        "t_xdot": duration * ca.vertcat(qdot, qddot, out["adot"], u["dft"]) / ca.DM(x_scale),
         "residual": out["residual"] / ca.DM(residual_scale(model)),
+        "equilibrium": out["equilibrium"],
         "gap": out["sphere_gap"],
         "criteria": ca.vertcat(*(values[k] for k in criteria.CRITERIA)),
         "regularisation": reg_row,

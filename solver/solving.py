@@ -210,20 +210,12 @@ def evaluate_points(
 ) -> dict[str, np.ndarray]:
     """The node function's outputs at every point of a trajectory (SI arrays)."""
     sizes = node_layout(problem.model)
-    nq, nm, na = sizes.n_q, sizes.n_m, sizes.n_act
     mapped = (
         problem.node_at_points
         if states.shape[1] == problem.n_points
         else problem.node.map(states.shape[1])
     )
-    out = mapped(
-        q=states[:nq],
-        qdot=states[nq : 2 * nq],
-        a=states[2 * nq :],
-        e=controls[:nm],
-        tau_act=controls[nm : nm + na],
-        qddot=controls[nm + na :],
-    )
+    out = mapped(**sizes.states(states), **sizes.controls(controls))
     return {k: np.asarray(v) for k, v in out.items()}
 
 
@@ -235,16 +227,16 @@ def full_cycle(
     duration, speed, x, u = problem.unpack(w, speed_m_s)
     out = evaluate_points(problem, x, u)
     sizes = node_layout(model)
-    nq, nm, na = sizes.n_q, sizes.n_m, sizes.n_act
+    xs, us = sizes.states(x), sizes.controls(u)
     half = GaitCycle(
         time=problem.transcription.tau * duration,
-        coordinates=x[:nq].T,
+        coordinates=xs["q"].T,
         coordinate_names=model.coordinate_names,
-        speeds=x[nq : 2 * nq].T,
+        speeds=xs["qdot"].T,
         grf_right=out["grf"][0:2].T,
         grf_left=out["grf"][2:4].T,
         joint_moments=out["moments"].T,
-        excitations=u[:nm].T,
+        excitations=us["e"].T,
         muscle_names=model.muscle_names,
         body_mass_kg=model.mass,
         speed_m_s=speed,
@@ -253,8 +245,8 @@ def full_cycle(
     full = assemble_full_cycle(half)
     pm = mirror_indices(model.muscle_names)
     pa = mirror_indices(tuple(a.name for a in model.actuators))
-    act = x[2 * nq :].T
-    tau = u[nm : nm + na].T
+    act = xs["a"].T
+    tau = us["tau_act"].T
     activations = np.concatenate([act[:-1], act[:, pm]])
     torques = np.concatenate([tau[:-1], tau[:, pa]])
     return full, activations, torques

@@ -46,8 +46,21 @@ class ValidationResult:
 
 
 def forward_dynamics_function(problem: BuiltProblem) -> ca.Function:
-    """Named Function ``forward(x, u) -> xdot`` with x = (q, q̇, a), u = (e, τ_act)."""
-    lay = node_layout(problem.model)
+    """Named Function ``forward(x, u) -> xdot`` with x = (q, q̇, a), u = (e, τ_act).
+
+    Raises
+    ------
+    ValueError
+        The model has compliant tendons, whose forward dynamics are implicit (their rate
+        is whatever keeps each muscle in equilibrium): not integrated here.
+    """
+    model = problem.model
+    if model.compliant_muscle_names:
+        raise ValueError(
+            f"validate integrates rigid-tendon models only; {model.name!r} has compliant "
+            f"tendons ({', '.join(model.compliant_muscle_names)})"
+        )
+    lay = node_layout(model)
     nq, nm, na = lay.n_q, lay.n_m, lay.n_act
     x = ca.SX.sym("x", 2 * nq + nm)
     u = ca.SX.sym("u", nm + na)

@@ -104,17 +104,29 @@ def main(argv: list[str] | None = None) -> int:
     tree = ET.parse(args.source)
     root = tree.getroot()
     free_toes(root, args.stiffness, args.viscosity)
-    name = _child(root, "Model")
-    name.set("name", f"{name.get('name')}_toes")
-    ET.indent(tree, space="\t")
-    args.out.write_text(
-        f'<?xml version="1.0" encoding="UTF-8" ?>\n<!-- Derived from {args.source.name} by '
+    write_derived(
+        tree,
+        "toes",
+        args.source,
+        args.out,
         f"studies/derive_toe_model.py (stiffness {args.stiffness:g} N·m/rad, viscosity "
-        f"{args.viscosity:g} N·m·s/rad); 2D_gait.osim is opensim-core's, Apache License 2.0 "
+        f"{args.viscosity:g} N·m·s/rad)",
+    )
+    return 0
+
+
+def write_derived(tree: ET.ElementTree, suffix: str, source: Path, out: Path, how: str) -> None:
+    """Write a derived model: its name gains ``_suffix``, a header comment says ``how``."""
+    root = tree.getroot()
+    model = _child(root, "Model")
+    model.set("name", f"{model.get('name')}_{suffix}")
+    ET.indent(tree, space="\t")
+    out.write_text(
+        f'<?xml version="1.0" encoding="UTF-8" ?>\n<!-- Derived from {source.name} by '
+        f"{how}; 2D_gait.osim is opensim-core's, Apache License 2.0 "
         f"-->\n{ET.tostring(root, encoding='unicode')}\n"
     )
-    print(f"wrote {args.out}")
-    return 0
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":

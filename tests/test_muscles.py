@@ -89,27 +89,30 @@ def test_passive_force_length_zero_at_min_length_and_one_at_reference_strain() -
 def test_rigid_tendon_pennation_geometry() -> None:
     m = make_muscle()
     l_mt = m.tendon_slack_length + m.optimal_fiber_length * np.linspace(0.5, 1.5, 11)
-    l_m, v_m, cos_a = mu.rigid_tendon_fiber_kinematics(
-        l_mt, 0.3, m.optimal_fiber_length, m.tendon_slack_length, m.pennation_angle_at_optimal
-    )
+
+    def rigid(length: object, speed: float) -> tuple:
+        return mu.fiber_kinematics(
+            length,
+            speed,
+            m.optimal_fiber_length,
+            m.tendon_slack_length,
+            0.0,
+            m.pennation_angle_at_optimal,
+        )
+
+    l_m, v_m, cos_a = rigid(l_mt, 0.3)
     width = m.optimal_fiber_length * np.sin(m.pennation_angle_at_optimal)
     np.testing.assert_allclose(l_m * cos_a, l_mt - m.tendon_slack_length, rtol=1e-14)
     np.testing.assert_allclose(l_m * np.sqrt(1 - cos_a**2), width, rtol=1e-12)
     # At the optimal fibre length the pennation angle is the optimal one.
     l_opt_mt = m.tendon_slack_length + m.optimal_fiber_length * np.cos(m.pennation_angle_at_optimal)
-    l0, _, c0 = mu.rigid_tendon_fiber_kinematics(
-        l_opt_mt, 0.0, m.optimal_fiber_length, m.tendon_slack_length, m.pennation_angle_at_optimal
-    )
+    l0, _, c0 = rigid(l_opt_mt, 0.0)
     assert l0 == pytest.approx(m.optimal_fiber_length, rel=1e-14)
     assert c0 == pytest.approx(np.cos(m.pennation_angle_at_optimal), rel=1e-14)
     # v_M is the time derivative of l_M: v_M / v_MT = dl_M/dl_MT.
     h = 1e-7
-    lp, _, _ = mu.rigid_tendon_fiber_kinematics(
-        l_mt + h, 0.0, m.optimal_fiber_length, m.tendon_slack_length, m.pennation_angle_at_optimal
-    )
-    lm, _, _ = mu.rigid_tendon_fiber_kinematics(
-        l_mt - h, 0.0, m.optimal_fiber_length, m.tendon_slack_length, m.pennation_angle_at_optimal
-    )
+    lp, _, _ = rigid(l_mt + h, 0.0)
+    lm, _, _ = rigid(l_mt - h, 0.0)
     np.testing.assert_allclose(v_m / 0.3, (lp - lm) / (2 * h), rtol=1e-7)
 
 
@@ -145,9 +148,56 @@ def test_fiber_damping_is_linear_in_normalised_velocity() -> None:
     assert no_passive.fiber.total == pytest.approx(st.fiber.damping)
 
 
-def test_compliant_tendon_is_refused() -> None:
-    with pytest.raises(ValueError, match="compliant"):
+def test_tendon_state_is_required_exactly_for_a_compliant_tendon() -> None:
+    with pytest.raises(ValueError, match="compliant tendon"):
         mu.muscle_tendon_force(make_muscle(ignore_tendon_compliance=False), 0.5, 0.3, 0.0)
+    with pytest.raises(ValueError, match="rigid tendon"):
+        mu.muscle_tendon_force(make_muscle(), 0.5, 0.3, 0.0, 0.4, 0.0)
+    with pytest.raises(ValueError, match="strain"):
+        mu.tendon_stiffness(0.0)
+
+
+def test_tendon_curve_by_hand() -> None:
+    """OpenSim's constants c1 = 0.2, c2 = 1, c3 = 0.2: zero force at the slack length,
+    one at the strain ε₀, and k_T = ln((1 + c3)/c1)/ε₀ = ln 6/ε₀."""
+    for strain in (0.049, 0.10):
+        assert mu.tendon_stiffness(strain) == pytest.approx(np.log(6.0) / strain, rel=1e-15)
+        assert mu.tendon_force_length(1.0, strain) == pytest.approx(0.0, abs=1e-15)
+        assert mu.tendon_force_length(1.0 + strain, strain) == pytest.approx(1.0, rel=1e-14)
+        # The tendon kinematics invert the curve, and their speed is its time derivative.
+        forces = np.linspace(0.0, 1.5, 7)
+        length, _ = mu.tendon_kinematics(forces, 0.0, 0.3, strain)
+        np.testing.assert_allclose(mu.tendon_force_length(length / 0.3, strain), forces, atol=1e-14)
+        h = 1e-6
+        up, _ = mu.tendon_kinematics(forces + h, 0.0, 0.3, strain)
+        down, _ = mu.tendon_kinematics(forces - h, 0.0, 0.3, strain)
+        _, speed = mu.tendon_kinematics(forces, 2.0, 0.3, strain)
+        np.testing.assert_allclose(speed, 2.0 * (up - down) / (2 * h), rtol=1e-7)
+
+
+def test_compliant_tendon_equilibrium_by_hand() -> None:
+    """At the tendon force that the fibre carries the residual is zero, and the tendon
+    force is F_max F̃_T; the fibre takes the path length the tendon leaves it."""
+    m = make_muscle(ignore_tendon_compliance=False, tendon_strain_at_one_norm_force=0.1)
+    strain = 0.1
+    ft = 0.6
+    # l̃_T = ln((F̃_T + 0.2)/0.2)/k_T + 1, by hand.
+    tendon_length = m.tendon_slack_length * (np.log((ft + 0.2) / 0.2) * strain / np.log(6.0) + 1.0)
+    along = 0.9 * m.optimal_fiber_length * np.cos(m.pennation_angle_at_optimal)
+    l_mt = tendon_length + along
+    st = mu.muscle_tendon_force(m, 0.7, l_mt, 0.0, ft, 0.0)
+    width = m.optimal_fiber_length * np.sin(m.pennation_angle_at_optimal)
+    assert st.fiber_length == pytest.approx(np.hypot(along, width), rel=1e-13)
+    assert st.tendon_force == pytest.approx(ft * m.max_isometric_force, rel=1e-15)
+    expected = ft - st.fiber.total * along / np.hypot(along, width) / m.max_isometric_force
+    assert st.equilibrium == pytest.approx(expected, abs=1e-14)
+    # A tendon stretching at the path's own speed leaves the fibre isometric.
+    k = np.log(6.0) / strain
+    rate = 0.25
+    v_t = m.tendon_slack_length * rate / (k * (ft + 0.2))
+    moving = mu.muscle_tendon_force(m, 0.7, l_mt, v_t, ft, rate)
+    assert moving.fiber_velocity == pytest.approx(0.0, abs=1e-15)
+    assert moving.fiber.total == pytest.approx(st.fiber.total, rel=1e-14)
 
 
 def test_muscle_force_finite_and_smooth_over_a_grid() -> None:

@@ -117,11 +117,13 @@ Comparison = Callable[[Model, Path, int, int], Row]
 
 def comparisons(model: Model) -> list[Comparison]:
     """Every comparison of the check that applies to ``model``, in the order of the
-    issue's table; the spring row only where the model has springs."""
+    issue's table; the spring row only where the model has springs, the tendon
+    equilibrium row only where it has compliant tendons."""
     from solver import check_forces, check_kinematics
 
     springs = [check_forces.compare_springs] if model.springs else []
-    return [*check_kinematics.COMPARISONS, *check_forces.COMPARISONS, *springs]
+    tendons = [check_forces.compare_equilibrium] if model.compliant_muscle_names else []
+    return [*check_kinematics.COMPARISONS, *check_forces.COMPARISONS, *springs, *tendons]
 
 
 def check_model(

@@ -32,6 +32,12 @@ CONTACT_TOLERANCE = 1e-6
 FIBER_FORCE_TOLERANCE = 1e-6
 METABOLIC_TOLERANCE = 1e-4
 SPRING_TOLERANCE = 1e-9  # [N·m]
+EQUILIBRIUM_TOLERANCE = 1e-9  # [-]
+
+# Compliant tendons' states in the muscle rows: F̃_T uniform in this range [-], its rate
+# uniform in ±TENDON_FORCE_RATE_MAX [1/s].
+TENDON_FORCE_RANGE = (0.0, 1.0)
+TENDON_FORCE_RATE_MAX = 10.0
 
 # Contact states: in every state but each fifth, pelvis_ty is shifted so that one sphere
 # (taking turns) is indented by a depth drawn in this range [m]; every third state has
@@ -121,10 +127,19 @@ def _muscle_request(
     model: Model, osim_path: Path, n_states: int, seed: int, excitation: bool
 ) -> dict[str, Any]:
     states = random_states(model, n_states, seed)
+    # Compliant tendons: normalised forces and rates drawn from their own stream, so that
+    # a model without them gets the same request as before.
+    tendon_rng = np.random.default_rng([seed, 2])
+    n_ft = len(model.compliant_muscle_names)
     request = {
         **_request(model, osim_path, states),
         "muscles": list(model.muscle_names),
         "activation": states["activation"].tolist(),
+        "compliant": list(model.compliant_muscle_names),
+        "tendon_force": (TENDON_FORCE_RANGE[1] * tendon_rng.random((n_states, n_ft))).tolist(),
+        "tendon_force_rate": (
+            TENDON_FORCE_RATE_MAX * (2 * tendon_rng.random((n_states, n_ft)) - 1)
+        ).tolist(),
     }
     if excitation:
         # A second seeded draw in the same range as the activations.
@@ -132,14 +147,29 @@ def _muscle_request(
     return request
 
 
-def _our_muscles(model: Model, res: dict[str, np.ndarray]) -> list[Any]:
-    """Our muscle states at OpenSim's muscle–tendon lengths and lengthening speeds."""
-    return [
-        muscle_tendon_force(
-            m, res["activation"][:, j], res["length"][:, j], res["lengthening_speed"][:, j]
+def _our_muscles(model: Model, res: dict[str, np.ndarray], request: dict[str, Any]) -> list[Any]:
+    """Our muscle states at OpenSim's muscle–tendon lengths and lengthening speeds (and,
+    for a compliant tendon, at the request's tendon force and rate)."""
+    compliant = request["compliant"]
+    shape = (len(res["activation"]), len(compliant))
+    forces = np.array(request["tendon_force"], float).reshape(shape)
+    rates = np.array(request["tendon_force_rate"], float).reshape(shape)
+    out = []
+    for j, m in enumerate(model.muscles):
+        tendon: tuple[np.ndarray, ...] = ()
+        if m.name in compliant:
+            k = compliant.index(m.name)
+            tendon = (forces[:, k], rates[:, k])
+        out.append(
+            muscle_tendon_force(
+                m,
+                res["activation"][:, j],
+                res["length"][:, j],
+                res["lengthening_speed"][:, j],
+                *tendon,
+            )
         )
-        for j, m in enumerate(model.muscles)
-    ]
+    return out
 
 
 def muscle_arrays(model: Model, osim_path: Path, n_states: int, seed: int) -> dict[str, np.ndarray]:
@@ -148,8 +178,9 @@ def muscle_arrays(model: Model, osim_path: Path, n_states: int, seed: int) -> di
     Keys ``ours.<name>`` and ``theirs.<name>`` for ``fiber_length``, ``fiber_velocity``,
     ``active_fiber_force``, ``passive_fiber_force``, ``fiber_force``, ``tendon_force``.
     """
-    res = run_oracle("fiber_force", _muscle_request(model, osim_path, n_states, seed, False))
-    mts = _our_muscles(model, res)
+    request = _muscle_request(model, osim_path, n_states, seed, False)
+    res = run_oracle("fiber_force", request)
+    mts = _our_muscles(model, res, request)
     ours = {
         "fiber_length": [s.fiber_length for s in mts],
         "fiber_velocity": [s.fiber_velocity for s in mts],
@@ -191,7 +222,7 @@ def metabolic_arrays(
     options = Bhargava2004Options(smoothing_type=smoothing_type)
     request = _muscle_request(model, osim_path, n_states, seed, True)
     res = run_oracle("metabolics", {**request, "smoothing_type": smoothing_type})
-    mts = _our_muscles(model, res)
+    mts = _our_muscles(model, res, request)
     rates = [
         bhargava2004_terms(
             m,
@@ -229,6 +260,25 @@ def compare_metabolics(
 def compare_metabolics_huber(model: Model, osim_path: Path, n_states: int, seed: int) -> Row:
     """:func:`compare_metabolics` with OpenSim's Huber switches (``bhargava2004_huber``)."""
     return compare_metabolics(model, osim_path, n_states, seed, "huber")
+
+
+def compare_equilibrium(model: Model, osim_path: Path, n_states: int, seed: int) -> Row:
+    """Each compliant tendon's equilibrium residual F̃_T − F_M cos α / F_max vs OpenSim's
+    ``getEquilibriumResidual`` (implicit tendon dynamics), at OpenSim's l and v and the
+    drawn tendon forces and rates; the fibre and tendon force row covers the forces."""
+    request = _muscle_request(model, osim_path, n_states, seed, False)
+    res = run_oracle("fiber_force", request)
+    states = _our_muscles(model, res, request)
+    by_name = dict(zip(model.muscle_names, states, strict=True))
+    ours = np.column_stack([by_name[n].equilibrium for n in model.compliant_muscle_names])
+    return error_row(
+        "compliant tendon equilibrium residual",
+        "OpenSim DeGrooteFregly2016Muscle getEquilibriumResidual",
+        ours,
+        res["equilibrium"],
+        unit="-",
+        max_tolerance=EQUILIBRIUM_TOLERANCE,
+    )
 
 
 def compare_springs(model: Model, osim_path: Path, n_states: int, seed: int) -> Row:

@@ -141,8 +141,12 @@ def _set_state(
     qdot: np.ndarray,
     activation: np.ndarray,
     excitation: np.ndarray | None,
+    tendons: dict[str, tuple[float, float]] | None = None,
 ) -> None:
-    """Set q, q̇, activations and (optionally) excitations, then realize Dynamics.
+    """Set q, q̇, activations, (optionally) excitations and the compliant tendons'
+    normalised forces and rates (``tendons``: muscle name → (F̃_T, dF̃_T/dt), the state
+    ``normalized_tendon_force`` and the implicit mode's discrete variable
+    ``implicitderiv_normalized_tendon_force``), then realize Dynamics.
 
     Excitations are the muscles' controls. With no controller, ``Model::getControls``
     would fill them with the default controls; instead the whole control vector is set
@@ -153,6 +157,11 @@ def _set_state(
     set_coordinates(model, state, coords, q, qdot)
     for muscle, a in zip(muscles, activation, strict=True):
         muscle.setActivation(state, float(a))
+    for muscle in muscles:
+        if tendons and muscle.getName() in tendons:
+            force, rate = tendons[muscle.getName()]
+            muscle.setStateVariableValue(state, "normalized_tendon_force", force)
+            muscle.setDiscreteVariableValue(state, "implicitderiv_normalized_tendon_force", rate)
     model.realizeVelocity(state)
     if excitation is not None:
         controls = osim.Vector(model.getNumControls(), 0.0)
@@ -165,12 +174,15 @@ def _set_state(
 def fiber_force(request: dict[str, Any]) -> dict[str, np.ndarray]:
     """Muscle outputs at OpenSim's own state.
 
-    Request: ``q``, ``qdot`` [n × n_q], ``muscles`` (names), ``activation`` [n × n_m].
-    Returns [n × n_m] arrays: muscle–tendon ``length`` and ``lengthening_speed``,
-    ``fiber_length``, ``fiber_velocity``, their normalised values, ``cos_pennation``, the
-    three curve multipliers, ``active_fiber_force``, ``passive_fiber_force`` (elastic +
-    damping), ``fiber_force`` and ``tendon_force`` (the muscle's outputs after
-    ``realizeDynamics``), and the ``activation`` read back.
+    Request: ``q``, ``qdot`` [n × n_q], ``muscles`` (names), ``activation`` [n × n_m], and
+    for models with compliant tendons ``compliant`` (names) with ``tendon_force`` and
+    ``tendon_force_rate`` [n × n_compliant]. Returns [n × n_m] arrays: muscle–tendon
+    ``length`` and ``lengthening_speed``, ``fiber_length``, ``fiber_velocity``, their
+    normalised values, ``cos_pennation``, the three curve multipliers,
+    ``active_fiber_force``, ``passive_fiber_force`` (elastic + damping), ``fiber_force``
+    and ``tendon_force`` (the muscle's outputs after ``realizeDynamics``), the
+    ``activation`` read back, and ``equilibrium`` [n × n_compliant], each compliant
+    muscle's ``getEquilibriumResidual``.
     """
     model, state = load(request["osim_path"])
     coords = coordinate_set(model, request["coordinates"])
@@ -190,13 +202,29 @@ def _muscle_task(
     qdot = np.array(request["qdot"], dtype=float)
     act = np.array(request["activation"], dtype=float)
     exc = np.array(request["excitation"], dtype=float) if "excitation" in request else None
+    compliant = list(request.get("compliant", []))
+    forces = np.array(request.get("tendon_force", [[]] * len(q)), dtype=float)
+    rates = np.array(request.get("tendon_force_rate", [[]] * len(q)), dtype=float)
+    by_name = {m.getName(): m for m in muscles}
     rows: list[dict[str, list[float]]] = []
     for i in range(len(q)):
+        tendons = {
+            name: (float(forces[i, k]), float(rates[i, k])) for k, name in enumerate(compliant)
+        }
         _set_state(
-            model, state, coords, muscles, q[i], qdot[i], act[i], None if exc is None else exc[i]
+            model,
+            state,
+            coords,
+            muscles,
+            q[i],
+            qdot[i],
+            act[i],
+            None if exc is None else exc[i],
+            tendons,
         )
         per_muscle = [_muscle_outputs(m, state) for m in muscles]
         row = {k: [d[k] for d in per_muscle] for k in per_muscle[0]}
+        row["equilibrium"] = [by_name[n].getEquilibriumResidual(state) for n in compliant]
         if extra is not None:
             row.update(extra(state))
         rows.append(row)

@@ -1,0 +1,103 @@
+"""The compliant-Achilles model option (``gait2d_achilles``): its tendons are OpenSim's,
+its files are what the scripts derive, and a solve keeps every muscle in equilibrium."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from solver import guess as guesses
+from solver.layout import control_names, state_names
+from solver.model import BUILTIN_MODELS, load_model
+from solver.muscles import tendon_kinematics
+from solver.node import node_layout
+from solver.problem import ProblemConfig, get_problem, solve
+from solver.solving import evaluate_points
+from tuner.normative import load_normative
+from tuner.tracking import kinematic_curves
+
+ROOT = Path(__file__).resolve().parents[1]
+ACHILLES_OSIM = ROOT / "solver" / "models" / "2D_gait_achilles.osim"
+TRICEPS = ("gastroc_r", "soleus_r", "gastroc_l", "soleus_l")
+
+
+def test_only_the_triceps_surae_is_compliant_and_the_nlp_says_so() -> None:
+    published = load_model(BUILTIN_MODELS["gait2d"])
+    achilles = load_model(BUILTIN_MODELS["gait2d_achilles"])
+    assert published.compliant_muscle_names == ()
+    assert achilles.compliant_muscle_names == TRICEPS
+    for m in achilles.muscles:
+        strain = 0.10 if m.name in TRICEPS else 0.049
+        assert m.tendon_strain_at_one_norm_force == pytest.approx(strain)
+    # The published model's NLP has no tendon variables; the derived one a state and a
+    # control per compliant tendon, after the others.
+    assert not [n for n in state_names(published) if n.startswith("ft:")]
+    assert state_names(achilles)[-4:] == tuple(f"ft:{m}" for m in TRICEPS)
+    assert control_names(achilles)[-4:] == tuple(f"dft:{m}" for m in TRICEPS)
+    assert state_names(achilles)[:-4] == state_names(published)
+
+
+def test_derivation_reproduces_the_committed_osim(tmp_path: Path) -> None:
+    derive = [sys.executable, str(ROOT / "studies" / "derive_achilles_model.py")]
+    out = tmp_path / "achilles.osim"
+    subprocess.run([*derive, "--out", str(out)], check=True, capture_output=True, timeout=60)
+    assert out.read_text() == ACHILLES_OSIM.read_text()
+    refused = subprocess.run(
+        [*derive, "--out", str(tmp_path / "no.osim"), "--strain", "0"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert refused.returncode == 2 and "--strain must be between 0 and 0.5" in refused.stderr
+    assert not (tmp_path / "no.osim").exists()
+
+
+@pytest.mark.opensim
+def test_achilles_model_reproduces_the_committed_file_and_opensim() -> None:
+    """The import gives the committed JSON, and every row of the OpenSim check passes,
+    the compliant tendons' equilibrium residual (OpenSim's implicit tendon dynamics at
+    drawn tendon forces and rates) among them."""
+    from test_importer import _same
+
+    from solver.check import check_model, format_rows
+    from solver.importer import import_model
+    from solver.model import model_to_dict
+
+    fresh = json.loads(json.dumps(model_to_dict(import_model(ACHILLES_OSIM))))
+    committed = json.loads(BUILTIN_MODELS["gait2d_achilles"].read_text())
+    assert _same(fresh, committed) == []
+    rows = check_model(BUILTIN_MODELS["gait2d_achilles"], ACHILLES_OSIM)
+    assert "compliant tendon equilibrium residual" in [r.quantity for r in rows]
+    assert all(r.passed for r in rows), format_rows(rows)
+
+
+def test_a_solve_keeps_the_tendons_in_equilibrium_and_stretches_them() -> None:
+    """At 10 intervals under cot, the solution's equilibrium rows hold, the tendon force
+    is the fibre's, and the soleus tendon stretches by what its force–length curve says
+    (by hand: l_TS (ln((F̃ + 0.2)/0.2) ε₀/ln 6 + 1))."""
+    config = ProblemConfig(intervals=10, model_path=str(BUILTIN_MODELS["gait2d_achilles"]))
+    problem = get_problem(config)
+    guess = guesses.from_kinematics(problem, kinematic_curves(load_normative()), 1.2)
+    sol = solve(problem, {"cot": 1.0}, guess, 1.2)
+    assert sol.success, sol.diagnosis()
+    _, _, x, u = problem.unpack(sol.variables, sol.speed_m_s)
+    sizes = node_layout(problem.model)
+    out = evaluate_points(problem, x, u)
+    assert np.abs(out["equilibrium"]).max() < 1e-6
+    ft = sizes.states(x)["ft"]
+    k = list(problem.model.muscle_names).index("soleus_r")
+    soleus = problem.model.muscles[k]
+    np.testing.assert_allclose(
+        out["muscle_force"][k], soleus.max_isometric_force * ft[1], rtol=1e-12
+    )
+    peak = float(ft[1].max())
+    assert peak > 0.3
+    length, _ = tendon_kinematics(peak, 0.0, soleus.tendon_slack_length, 0.10)
+    by_hand = soleus.tendon_slack_length * (np.log((peak + 0.2) / 0.2) * 0.10 / np.log(6) + 1)
+    assert length == pytest.approx(by_hand, rel=1e-14)
+    assert length - soleus.tendon_slack_length > 5e-3

@@ -3,13 +3,11 @@ its files are what the scripts derive, and a solve keeps every muscle in equilib
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from derived import check_derivation, check_import_and_opensim
 
 from solver import guess as guesses
 from solver.layout import control_names, state_names
@@ -43,18 +41,14 @@ def test_only_the_triceps_surae_is_compliant_and_the_nlp_says_so() -> None:
 
 
 def test_derivation_reproduces_the_committed_osim(tmp_path: Path) -> None:
-    derive = [sys.executable, str(ROOT / "studies" / "derive_achilles_model.py")]
-    out = tmp_path / "achilles.osim"
-    subprocess.run([*derive, "--out", str(out)], check=True, capture_output=True, timeout=60)
-    assert out.read_text() == ACHILLES_OSIM.read_text()
-    refused = subprocess.run(
-        [*derive, "--out", str(tmp_path / "no.osim"), "--strain", "0"],
-        capture_output=True,
-        text=True,
-        timeout=60,
+    out = check_derivation(
+        tmp_path,
+        "derive_achilles_model.py",
+        ACHILLES_OSIM,
+        ["--strain", "0"],
+        "--strain must be between 0 and 0.5",
     )
-    assert refused.returncode == 2 and "--strain must be between 0 and 0.5" in refused.stderr
-    assert not (tmp_path / "no.osim").exists()
+    assert out.read_text().count("<tendon_compliance_dynamics_mode>implicit<") == 4
 
 
 @pytest.mark.opensim
@@ -62,18 +56,9 @@ def test_achilles_model_reproduces_the_committed_file_and_opensim() -> None:
     """The import gives the committed JSON, and every row of the OpenSim check passes,
     the compliant tendons' equilibrium residual (OpenSim's implicit tendon dynamics at
     drawn tendon forces and rates) among them."""
-    from test_importer import _same
-
-    from solver.check import check_model, format_rows
-    from solver.importer import import_model
-    from solver.model import model_to_dict
-
-    fresh = json.loads(json.dumps(model_to_dict(import_model(ACHILLES_OSIM))))
-    committed = json.loads(BUILTIN_MODELS["gait2d_achilles"].read_text())
-    assert _same(fresh, committed) == []
-    rows = check_model(BUILTIN_MODELS["gait2d_achilles"], ACHILLES_OSIM)
-    assert "compliant tendon equilibrium residual" in [r.quantity for r in rows]
-    assert all(r.passed for r in rows), format_rows(rows)
+    check_import_and_opensim(
+        ACHILLES_OSIM, BUILTIN_MODELS["gait2d_achilles"], "compliant tendon equilibrium residual"
+    )
 
 
 def test_a_solve_keeps_the_tendons_in_equilibrium_and_stretches_them() -> None:

@@ -3,7 +3,6 @@ model, its spring is OpenSim's, and its files are what the scripts derive."""
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -11,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from derived import check_derivation, check_import_and_opensim
 from test_node import _point
 
 from solver.model import BUILTIN_MODELS, load_model
@@ -83,37 +83,21 @@ def test_spring_torque_is_hookes_law() -> None:
 
 
 def test_derivation_reproduces_the_committed_osim(tmp_path: Path) -> None:
-    derive = [sys.executable, str(ROOT / "studies" / "derive_toe_model.py")]
-    out = tmp_path / "toes.osim"
-    subprocess.run([*derive, "--out", str(out)], check=True, capture_output=True, timeout=60)
-    assert out.read_text() == TOES_OSIM.read_text()
+    out = check_derivation(
+        tmp_path,
+        "derive_toe_model.py",
+        TOES_OSIM,
+        ["--stiffness", "0"],
+        "--stiffness must be positive",
+    )
     root = ET.parse(out).getroot()
     pins = [j.get("name") for j in root.iter("PinJoint")]
     assert {"mtp_r", "mtp_l"} <= set(pins) and not list(root.iter("WeldJoint"))[2:]
-    refused = subprocess.run(
-        [*derive, "--out", str(tmp_path / "no.osim"), "--stiffness", "0"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert refused.returncode == 2 and "--stiffness must be positive" in refused.stderr
-    assert not (tmp_path / "no.osim").exists()
 
 
 @pytest.mark.opensim
 def test_toes_model_reproduces_the_committed_file_and_opensim() -> None:
-    from test_importer import _same
-
-    from solver.check import check_model, format_rows
-    from solver.importer import import_model
-    from solver.model import model_to_dict
-
-    fresh = json.loads(json.dumps(model_to_dict(import_model(TOES_OSIM))))
-    committed = json.loads(BUILTIN_MODELS["gait2d_toes"].read_text())
-    assert _same(fresh, committed) == []
-    rows = check_model(BUILTIN_MODELS["gait2d_toes"], TOES_OSIM)
-    assert "coordinate spring torque" in [r.quantity for r in rows]
-    assert all(r.passed for r in rows), format_rows(rows)
+    check_import_and_opensim(TOES_OSIM, BUILTIN_MODELS["gait2d_toes"], "coordinate spring torque")
 
 
 def test_ankle_study_refuses_toe_springs_on_a_model_without_them() -> None:

@@ -14,8 +14,9 @@ from solver.layout import control_names, state_names
 from solver.model import BUILTIN_MODELS, load_model
 from solver.muscles import tendon_kinematics
 from solver.node import node_layout
-from solver.problem import ProblemConfig, get_problem, solve
+from solver.problem import BuiltProblem, ProblemConfig, get_problem, solve
 from solver.solving import evaluate_points
+from solver.validation import forward_dynamics_function
 from tuner.normative import load_normative
 from tuner.tracking import kinematic_curves
 
@@ -61,12 +62,26 @@ def test_achilles_model_reproduces_the_committed_file_and_opensim() -> None:
     )
 
 
-def test_a_solve_keeps_the_tendons_in_equilibrium_and_stretches_them() -> None:
+@pytest.fixture(scope="module")
+def problem() -> BuiltProblem:
+    return get_problem(
+        ProblemConfig(intervals=10, model_path=str(BUILTIN_MODELS["gait2d_achilles"]))
+    )
+
+
+def test_validate_refuses_compliant_tendons(problem: BuiltProblem) -> None:
+    """The forward integration of ``validate`` knows explicit dynamics only; a compliant
+    tendon's rate is implicit, so it says so instead of integrating the wrong model."""
+    with pytest.raises(ValueError, match=r"rigid-tendon models only.*soleus_r"):
+        forward_dynamics_function(problem)
+
+
+def test_a_solve_keeps_the_tendons_in_equilibrium_and_stretches_them(
+    problem: BuiltProblem,
+) -> None:
     """At 10 intervals under cot, the solution's equilibrium rows hold, the tendon force
     is the fibre's, and the soleus tendon stretches by what its force–length curve says
     (by hand: l_TS (ln((F̃ + 0.2)/0.2) ε₀/ln 6 + 1))."""
-    config = ProblemConfig(intervals=10, model_path=str(BUILTIN_MODELS["gait2d_achilles"]))
-    problem = get_problem(config)
     guess = guesses.from_kinematics(problem, kinematic_curves(load_normative()), 1.2)
     sol = solve(problem, {"cot": 1.0}, guess, 1.2)
     assert sol.success, sol.diagnosis()

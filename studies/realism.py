@@ -34,7 +34,7 @@ from typing import Any
 from records import braking_grf_peak_bw, vertical_grf_peak_bw, write_record
 
 from solver.criteria import CRITERIA
-from tuner.definition import parse_definition
+from tuner.definition import MODELS, parse_definition
 from tuner.evaluation import plot_evaluation
 from tuner.inner import parse_weights
 from tuner.objective import StudyContext, TrialOutcome, build_context, run_trial
@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--mesh", type=int, default=50)
-    parser.add_argument("--model", default="gait2d", help="gait2d | gait2d_locked_lumbar")
+    parser.add_argument("--model", default="gait2d", choices=MODELS)
     parser.add_argument(
         "--hand",
         action="append",

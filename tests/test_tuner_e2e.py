@@ -281,9 +281,11 @@ def test_report_writes_its_files_from_the_storage(tmp_path: Path) -> None:
     assert summary["best"][0]["r2_overall"] == pytest.approx(best.user_attrs["r2/overall"])
     # Every trial of this study solved: the cold and warm solves add up to them all.
     assert sum(s["solves"] for s in summary["solves"].values()) == summary["trials_complete"] == 3
-    # The best trial re-solved warm from its own gait is the same gait: its R² again.
+    # The best trial re-solved warm from its own gait is the same gait: its R² again, and
+    # the objective the report rebuilds from the stored criteria is the re-solve's.
     warm = next(r for r in csv.DictReader(rows) if r["start"] != "cold")
     assert float(warm["r2_overall"]) == pytest.approx(best.user_attrs["r2/overall"], abs=1e-3)
+    assert float(warm["objective"]) == pytest.approx(float(warm["stored_objective"]), rel=1e-4)
 
 
 def test_the_five_criterion_study_is_normalised_at_the_study_mesh(tmp_path: Path) -> None:

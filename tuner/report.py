@@ -12,7 +12,10 @@ only the re-solves solve.
 A trial's value depends on where its solve started, not only on its weights (two local
 optima of one weight vector can score differently). ``resolve.csv`` shows
 that spread: each of the best few weight vectors solved cold from the reference walk and
-warm from the study's best solution, so that a user knows what "these weights" give.
+warm from the study's best solution, so that a user knows what "these weights" give. Each
+row carries the re-solve's objective beside the stored trial's (Σ wᵢJᵢ plus the
+regularisation, in the NLP's weights): of two optima of the same weights, the one with
+the lower objective is the better prediction of that cost function.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from typing import Any
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
+from solver.guess import objective_under
 from tuner import storage
 from tuner.evaluation import format_report, plot_evaluation
 from tuner.objective import StudyContext, WarmStart, build_context, run_trial
@@ -53,11 +57,20 @@ def _context(study: optuna.Study) -> StudyContext:
     return build_context(definition, {k: float(v) for k, v in scales.items()})
 
 
+def stored_objective(trial: FrozenTrial) -> float:
+    """The NLP objective of a stored trial's solution, Σ wᵢJᵢ + regularisation, from its
+    solver weights, criteria and regularisation (:func:`solver.guess.objective_under`)."""
+    weights = storage.prefixed(trial.user_attrs, "solver_weight/")
+    criteria = storage.prefixed(trial.user_attrs, "criterion/")
+    regularisation = float(trial.user_attrs["regularisation"])
+    return objective_under(criteria, regularisation, weights, weights)
+
+
 def resolve_rows(
     best: list[FrozenTrial], start: WarmStart | None, context: StudyContext, n: int
 ) -> list[dict[str, Any]]:
     """The first ``n`` of the ranked walks ``best`` solved cold and warm from ``start``
-    (the best trial's gait)."""
+    (the best trial's gait), with each re-solve's objective and the stored one's."""
     rows = []
     for t in best[:n]:
         for label in RESOLVE_STARTS:
@@ -71,6 +84,8 @@ def resolve_rows(
                     "class": outcome.failure.name,
                     "r2_overall": m.r2_overall if m else math.nan,
                     "rmse_sd_overall": m.rmse_sd_overall if m else math.nan,
+                    "stored_objective": stored_objective(t),
+                    "objective": outcome.solution.objective if outcome.solution else math.nan,
                     "iterations": outcome.iterations,
                     **{f"weight/{k}": w for k, w in outcome.weights.items()},
                 }

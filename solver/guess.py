@@ -23,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from solver import skeleton
+from solver import muscles, paths, skeleton
+from solver.bounds import TENDON_FORCE_BOUNDS
 from solver.criteria import CRITERIA, typical_size, validate_weights
 from solver.problem import NLP_FIELDS, BuiltProblem, Guess, config_dict
 from solver.sides import mirror_name, side_of
@@ -32,6 +33,8 @@ from solver.solution import GaitSolution
 #: Penetration [m] of the lowest sphere in the guess: about the static depth in stance.
 GUESS_PENETRATION_M = 0.004
 GUESS_ACTIVATION = 0.1
+#: Bisections of a guessed tendon force over [0, 5]: 5/2⁴⁰ ≈ 5e-12.
+TENDON_BISECTIONS = 40
 
 
 def half_cycle_duration_guess(speed_m_s: float) -> float:
@@ -131,18 +134,37 @@ def _resting_muscles(
     q = _clip_rows(problem, q, "q:")
     qdot = _clip_rows(problem, qdot, "qdot:")
     qddot = _clip_rows(problem, qddot, "qddot:")
-    ft, dft = _resting_tendons(problem, n)
-    states = np.vstack([q, qdot, np.full((nm, n), GUESS_ACTIVATION), ft])
+    a = np.full((nm, n), GUESS_ACTIVATION)
+    ft, dft = _tendons_in_equilibrium(problem, q, qdot, a)
+    states = np.vstack([q, qdot, a, ft])
     controls = np.vstack([np.full((nm, n), GUESS_ACTIVATION), np.zeros((na, n)), qddot, dft])
     return Guess(states, controls, duration_s, speed_m_s)
 
 
-def _resting_tendons(problem: BuiltProblem, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Compliant tendons' normalised forces and rates at ``n`` points: each tendon carries
-    what a muscle at :data:`GUESS_ACTIVATION` pulls near its optimal length (F̃_T ≈ a),
-    steadily; the equilibrium rows then start close to zero."""
-    n_ft = len(problem.model.compliant_muscle_names)
-    return np.full((n_ft, n), GUESS_ACTIVATION), np.zeros((n_ft, n))
+def _tendons_in_equilibrium(
+    problem: BuiltProblem, q: np.ndarray, qdot: np.ndarray, a: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Compliant tendons' normalised forces and rates at the points of ``q``, ``qdot``
+    [n_q × n] and activations ``a`` [n_m × n]: at each point the force F̃_T ∈ [0, 5] at which
+    the still tendon carries what its fibre pulls (the equilibrium row zero with
+    dF̃_T/dt = 0, found by bisection: the residual grows with F̃_T, as a longer tendon
+    leaves a shorter fibre), and the rates zero."""
+    model = problem.model
+    lo, hi = TENDON_FORCE_BOUNDS
+    forces = []
+    for name in model.compliant_muscle_names:
+        k = model.muscle_names.index(name)
+        muscle = model.muscles[k]
+        l_mt = paths.muscle_tendon_length(model, muscle, q)
+        v_mt = paths.lengthening_speed(model, muscle, q, qdot)
+        low, high = np.full(q.shape[1], lo), np.full(q.shape[1], hi)
+        for _ in range(TENDON_BISECTIONS):
+            mid = 0.5 * (low + high)
+            residual = muscles.muscle_tendon_force(muscle, a[k], l_mt, v_mt, mid, 0.0).equilibrium
+            low, high = np.where(residual < 0, mid, low), np.where(residual < 0, high, mid)
+        forces.append(0.5 * (low + high))
+    n_ft = len(forces)
+    return np.array(forces).reshape(n_ft, q.shape[1]), np.zeros((n_ft, q.shape[1]))
 
 
 def _clip_rows(problem: BuiltProblem, values: np.ndarray, prefix: str) -> np.ndarray:
@@ -326,8 +348,9 @@ def resample_solution(
     e = resample(cycle.excitations)
     tau = resample(solution.actuator_torques) if na else np.zeros((0, len(t)))
     qddot = np.gradient(qdot, t, axis=1)
-    # A solution's cycle carries no tendon forces: on another mesh they start at rest.
-    ft, dft = _resting_tendons(problem, len(t))
+    # A solution's cycle carries no tendon forces: on another mesh they start where each
+    # tendon carries its fibre's force.
+    ft, dft = _tendons_in_equilibrium(problem, q, qdot, a)
     states, controls = np.vstack([q, qdot, a, ft]), np.vstack([e, tau, qddot, dft])
     return duration, cycle.speed_m_s, states, controls
 

@@ -107,8 +107,8 @@ SOLVER_VARIANTS_KEPT = 6
 class Guess:
     """Initial values of the NLP variables in SI units.
 
-    ``states`` [n_x × n_points] = (q, q̇, a); ``controls`` [n_u × n_points] = (e, τ_act,
-    q̈); ``duration_s`` T; ``speed_m_s``. ``lam_x``/``lam_g`` are IPOPT multipliers of a
+    ``states`` [n_x × n_points] = (q, q̇, a, F̃_T); ``controls`` [n_u × n_points] = (e, τ_act,
+    q̈, dF̃_T/dt); ``duration_s`` T; ``speed_m_s``. ``lam_x``/``lam_g`` are IPOPT multipliers of a
     previous solve (warm start), in the scaled NLP's units.
     """
 

@@ -101,3 +101,14 @@ def test_a_solve_keeps_the_tendons_in_equilibrium_and_stretches_them(
     by_hand = soleus.tendon_slack_length * (np.log((peak + 0.2) / 0.2) * 0.10 / np.log(6) + 1)
     assert length == pytest.approx(by_hand, rel=1e-14)
     assert length - soleus.tendon_slack_length > 5e-3
+
+
+def test_the_guess_starts_every_tendon_in_equilibrium(problem: BuiltProblem) -> None:
+    """A cold guess's tendons carry what their fibres pull at its activations (the
+    equilibrium rows zero), within the bounds of the tendon force."""
+    guess = guesses.from_kinematics(problem, kinematic_curves(load_normative()), 1.2)
+    sizes = node_layout(problem.model)
+    out = evaluate_points(problem, guess.states, guess.controls)
+    assert np.abs(out["equilibrium"]).max() < 1e-9
+    ft = sizes.states(guess.states)["ft"]
+    assert ft.min() >= 0.0 and ft.max() <= 5.0 and ft.max() > 0.05

@@ -1,7 +1,8 @@
 """Export a solution to OpenSim files: states ``.sto`` and ground reaction forces ``.mot``.
 
 The states file uses OpenSim 4's state-variable paths (``/jointset/<joint>/<coordinate>/
-value`` and ``/speed``, ``/<muscle>/activation`` for the top-level muscles of
+value`` and ``/speed``, ``/<muscle>/activation`` and, for a compliant tendon,
+``/<muscle>/normalized_tendon_force`` for the top-level muscles of
 ``2D_gait.osim``), angles in radians, so it plays in the OpenSim GUI on the model it came
 from. The GRF file follows OpenSim's ExternalLoads convention (force, point and torque
 per foot, ``ground_force_r_vx`` …); the point is the centre of pressure on the floor
@@ -52,8 +53,11 @@ def write_states(
     qdot: np.ndarray,
     activations: np.ndarray,
     path: str | Path,
+    tendon_forces: np.ndarray | None = None,
 ) -> Path:
-    """Write states (q, q̇ [n × n_q], activations [n × n_m]) as an OpenSim ``.sto`` file."""
+    """Write states (q, q̇ [n × n_q], activations [n × n_m] and the compliant tendons'
+    normalised forces [n × n_ft], OpenSim's ``normalized_tendon_force``) as an OpenSim
+    ``.sto`` file."""
     joint_of = {c: s.joint for s in model.segments for c in s.coordinates}
     header = ["time"]
     columns = [time]
@@ -66,13 +70,26 @@ def write_states(
     for k, name in enumerate(model.muscle_names):
         header.append(f"/{name}/activation")
         columns.append(activations[:, k])
+    tendons = model.compliant_muscle_names
+    forces = np.zeros((len(time), 0)) if tendon_forces is None else np.asarray(tendon_forces)
+    if tendons and forces.shape != (len(time), len(tendons)):
+        raise ValueError(
+            f"tendon forces of shape {forces.shape}; the model has {len(tendons)} compliant "
+            f"tendons over {len(time)} samples"
+        )
+    for k, name in enumerate(tendons):
+        header.append(f"/{name}/normalized_tendon_force")
+        columns.append(forces[:, k])
     return _write_table(Path(path), "states", header, np.column_stack(columns))
 
 
 def export_states(model: Model, solution: GaitSolution, path: str | Path) -> Path:
-    """Write the full cycle's q, q̇ and activations as an OpenSim states ``.sto`` file."""
+    """Write the full cycle's q, q̇, activations and tendon forces as an OpenSim states
+    ``.sto`` file."""
     c = solution.cycle
-    return write_states(model, c.time, c.coordinates, c.speeds, solution.activations, path)
+    return write_states(
+        model, c.time, c.coordinates, c.speeds, solution.activations, path, solution.tendon_forces
+    )
 
 
 def floor_point_x(px: np.ndarray, py: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> np.ndarray:

@@ -27,7 +27,7 @@ import os
 import secrets
 import zipfile
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -408,6 +408,8 @@ class GaitSolution:
     ----------
     cycle : the full gait cycle (half cycle mirrored), see :class:`GaitCycle`.
     activations : (N, n_m) muscle activations over the full cycle [-].
+    tendon_forces : (N, n_ft) normalised forces F̃_T of the compliant tendons over the full
+        cycle, in ``Model.compliant_muscle_names`` order [-]; no columns for rigid tendons.
     actuator_torques : (N, n_act) ideal actuator torques (lumbar) [N·m].
     actuator_names : names of the actuators.
     success : IPOPT converged to its tolerance.
@@ -457,6 +459,7 @@ class GaitSolution:
     attempts: tuple[Attempt, ...] = ()
     model_hash: str | None = None
     code_version: str | None = None
+    tendon_forces: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def weighted(self) -> dict[str, float]:
@@ -555,7 +558,7 @@ def save_solution(solution: GaitSolution, path: str | Path) -> Path:
     """Write a solution to ``.npz``, once and atomically (:func:`_write_npz`): the cycle's
     keys (so :func:`load` reads it as a :class:`GaitCycle`), plus ``solution_json`` (the
     :meth:`GaitSolution.summary`, with ``model_hash`` and ``code_version``),
-    ``solution_format_version``, ``activations``, ``actuator_torques``,
+    ``solution_format_version``, ``activations``, ``tendon_forces``, ``actuator_torques``,
     ``actuator_names``, ``variables``, ``lam_x``, ``lam_g``. Lossless (float64, JSON
     floats round-trip exactly)."""
     payload = _cycle_payload(solution.cycle)
@@ -563,6 +566,7 @@ def save_solution(solution: GaitSolution, path: str | Path) -> Path:
         solution_format_version=np.int64(SOLUTION_FORMAT_VERSION),
         solution_json=np.array(json.dumps(solution.summary())),
         activations=np.asarray(solution.activations, dtype=np.float64),
+        tendon_forces=np.asarray(solution.tendon_forces, dtype=np.float64),
         actuator_torques=np.asarray(solution.actuator_torques, dtype=np.float64),
         actuator_names=np.array(solution.actuator_names, dtype=np.str_),
         variables=np.asarray(solution.variables, dtype=np.float64),
@@ -622,6 +626,12 @@ def load_solution(path: str | Path) -> GaitSolution:
             for k in ("activations", "actuator_torques", "variables", "lam_x", "lam_g")
         }
         names = tuple(str(s) for s in data["actuator_names"])
+        # Files from before compliant tendons carry none.
+        tendons = (
+            np.array(data["tendon_forces"])
+            if "tendon_forces" in data.files
+            else np.zeros((len(cycle.time), 0))
+        )
     return GaitSolution(
         cycle=cycle,
         activations=arrays["activations"],
@@ -648,4 +658,5 @@ def load_solution(path: str | Path) -> GaitSolution:
         attempts=tuple(Attempt(**a) for a in meta.get("attempts", [])),
         model_hash=meta.get("model_hash"),
         code_version=meta.get("code_version"),
+        tendon_forces=tendons,
     )

@@ -134,11 +134,12 @@ def solve(
         raise NonFiniteSolutionError(accepted.status, sum(a.iterations for a in attempts))
     values = {k: float(terms[i]) for i, k in enumerate(criteria.CRITERIA)}
     size = float(terms[-1])
-    cycle, activations, torques = full_cycle(problem, w, speed_m_s)
+    cycle, activations, torques, tendons = full_cycle(problem, w, speed_m_s)
     success = bool(stats["success"])
     return GaitSolution(
         cycle=cycle,
         activations=activations,
+        tendon_forces=tendons,
         actuator_torques=torques,
         actuator_names=tuple(a.name for a in problem.model.actuators),
         success=success,
@@ -221,8 +222,9 @@ def evaluate_points(
 
 def full_cycle(
     problem: BuiltProblem, w: np.ndarray, speed_m_s: float
-) -> tuple[GaitCycle, np.ndarray, np.ndarray]:
-    """The full gait cycle of a solution (half cycle, then mirrored)."""
+) -> tuple[GaitCycle, np.ndarray, np.ndarray, np.ndarray]:
+    """The full gait cycle of a solution (half cycle, then mirrored), with its activations,
+    actuator torques and compliant tendons' normalised forces, each [N × n]."""
     model = problem.model
     duration, speed, x, u = problem.unpack(w, speed_m_s)
     out = evaluate_points(problem, x, u)
@@ -245,8 +247,14 @@ def full_cycle(
     full = assemble_full_cycle(half)
     pm = mirror_indices(model.muscle_names)
     pa = mirror_indices(tuple(a.name for a in model.actuators))
-    act = xs["a"].T
-    tau = us["tau_act"].T
-    activations = np.concatenate([act[:-1], act[:, pm]])
-    torques = np.concatenate([tau[:-1], tau[:, pa]])
-    return full, activations, torques
+    pt = mirror_indices(model.compliant_muscle_names)
+
+    def mirrored(half_cycle: np.ndarray, swap: list[int]) -> np.ndarray:
+        return np.concatenate([half_cycle[:-1], half_cycle[:, swap]])
+
+    return (
+        full,
+        mirrored(xs["a"].T, pm),
+        mirrored(us["tau_act"].T, pa),
+        mirrored(xs["ft"].T, pt),
+    )

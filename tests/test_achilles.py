@@ -10,11 +10,13 @@ import pytest
 from derived import check_derivation, check_import_and_opensim
 
 from solver import guess as guesses
+from solver.export import export_states
 from solver.layout import control_names, state_names
 from solver.model import BUILTIN_MODELS, load_model
 from solver.muscles import tendon_kinematics
 from solver.node import node_layout
 from solver.problem import BuiltProblem, ProblemConfig, get_problem, solve
+from solver.solution import GaitSolution, load_solution, save_solution
 from solver.solving import evaluate_points
 from solver.validation import forward_dynamics_function
 from tuner.normative import load_normative
@@ -76,14 +78,19 @@ def test_validate_refuses_compliant_tendons(problem: BuiltProblem) -> None:
         forward_dynamics_function(problem)
 
 
+@pytest.fixture(scope="module")
+def solved(problem: BuiltProblem) -> GaitSolution:
+    guess = guesses.from_kinematics(problem, kinematic_curves(load_normative()), 1.2)
+    return solve(problem, {"cot": 1.0}, guess, 1.2)
+
+
 def test_a_solve_keeps_the_tendons_in_equilibrium_and_stretches_them(
-    problem: BuiltProblem,
+    problem: BuiltProblem, solved: GaitSolution
 ) -> None:
     """At 10 intervals under cot, the solution's equilibrium rows hold, the tendon force
     is the fibre's, and the soleus tendon stretches by what its force–length curve says
     (by hand: l_TS (ln((F̃ + 0.2)/0.2) ε₀/ln 6 + 1))."""
-    guess = guesses.from_kinematics(problem, kinematic_curves(load_normative()), 1.2)
-    sol = solve(problem, {"cot": 1.0}, guess, 1.2)
+    sol = solved
     assert sol.success, sol.diagnosis()
     _, _, x, u = problem.unpack(sol.variables, sol.speed_m_s)
     sizes = node_layout(problem.model)
@@ -112,3 +119,49 @@ def test_the_guess_starts_every_tendon_in_equilibrium(problem: BuiltProblem) -> 
     assert np.abs(out["equilibrium"]).max() < 1e-9
     ft = sizes.states(guess.states)["ft"]
     assert ft.min() >= 0.0 and ft.max() <= 5.0 and ft.max() > 0.05
+
+
+def test_the_tendon_forces_are_kept_over_the_full_cycle(
+    tmp_path: Path, problem: BuiltProblem, solved: GaitSolution
+) -> None:
+    """The solution's full-cycle tendon forces are the half cycle's, then the other
+    side's (the legs swap), they survive a save and load, and the states file carries
+    them as OpenSim's ``normalized_tendon_force``."""
+    _, _, x, _ = problem.unpack(solved.variables, solved.speed_m_s)
+    ft = node_layout(problem.model).states(x)["ft"]
+    n = ft.shape[1]
+    full = solved.tendon_forces
+    assert full.shape == (2 * n - 1, 4)
+    np.testing.assert_array_equal(full[: n - 1], ft.T[:-1])
+    # TRICEPS = (gastroc_r, soleus_r, gastroc_l, soleus_l): the second half's right soleus
+    # is the first half's left one.
+    np.testing.assert_array_equal(full[n - 1 :, 1], ft[3])
+    again = load_solution(save_solution(solved, tmp_path / "s.npz"))
+    np.testing.assert_array_equal(again.tendon_forces, full)
+    states = export_states(problem.model, solved, tmp_path / "states.sto")
+    header = next(line for line in states.read_text().splitlines() if line.startswith("time"))
+    columns = header.split("\t")
+    k = columns.index("/soleus_r/normalized_tendon_force")
+    rows = np.loadtxt(states, skiprows=states.read_text().splitlines().index(header) + 1)
+    np.testing.assert_array_equal(rows[:, k], full[:, 1])
+
+
+@pytest.mark.opensim
+def test_opensim_reads_the_exported_states_as_its_own(
+    tmp_path: Path, problem: BuiltProblem, solved: GaitSolution
+) -> None:
+    """OpenSim takes the states file strictly (every state of the model a column, every
+    column a state) and its tendon force of each compliant tendon is F_max F̃_T."""
+    from solver.opensim_oracle.client import run_oracle
+
+    states = export_states(problem.model, solved, tmp_path / "states.sto")
+    theirs = run_oracle(
+        "states_table", {"osim": str(ACHILLES_OSIM), "states": str(states), "muscles": TRICEPS}
+    )
+    f_max = np.array(
+        [
+            problem.model.muscles[problem.model.muscle_names.index(m)].max_isometric_force
+            for m in TRICEPS
+        ]
+    )
+    np.testing.assert_allclose(theirs["tendon_force"], solved.tendon_forces * f_max, rtol=1e-12)

@@ -74,4 +74,31 @@ def inverse_dynamics_external(request: dict[str, Any]) -> dict[str, np.ndarray]:
     return {"time": time, "tau": tau}
 
 
-TASKS = {"inverse_dynamics_external": inverse_dynamics_external}
+def states_table(request: dict[str, Any]) -> dict[str, np.ndarray]:
+    """A states ``.sto`` read strictly into the model's own states: every state variable of
+    the model must be a column, and every column a state (``StatesTrajectory::
+    createFromStatesTable`` raises otherwise). Then each named muscle's tendon force.
+
+    Request: ``osim``, ``states`` (path), ``muscles`` (names). Returns ``tendon_force``
+    [n × n_muscles] [N] (``getTendonForce`` after ``realizeDynamics``, the implicit
+    tendon force rate at its default 0) and ``columns`` (the file's state count, one
+    value).
+    """
+    quiet()
+    model = osim.Model(request["osim"])
+    model.initSystem()
+    table = osim.TimeSeriesTable(request["states"])
+    trajectory = osim.StatesTrajectory.createFromStatesTable(model, table, False, False, False)
+    muscles = [
+        osim.DeGrooteFregly2016Muscle.safeDownCast(model.getComponent(f"/{n}"))
+        for n in request["muscles"]
+    ]
+    force = np.empty((trajectory.getSize(), len(muscles)))
+    for i in range(trajectory.getSize()):
+        state = trajectory.get(i)
+        model.realizeDynamics(state)
+        force[i] = [m.getTendonForce(state) for m in muscles]
+    return {"tendon_force": force, "columns": np.array([table.getNumColumns()])}
+
+
+TASKS = {"inverse_dynamics_external": inverse_dynamics_external, "states_table": states_table}

@@ -348,9 +348,14 @@ def resample_solution(
     e = resample(cycle.excitations)
     tau = resample(solution.actuator_torques) if na else np.zeros((0, len(t)))
     qddot = np.gradient(qdot, t, axis=1)
-    # A solution's cycle carries no tendon forces: on another mesh they start where each
-    # tendon carries its fibre's force.
-    ft, dft = _tendons_in_equilibrium(problem, q, qdot, a)
+    n_ft = len(problem.model.compliant_muscle_names)
+    if n_ft and solution.tendon_forces.shape[1:] == (n_ft,):
+        ft = resample(solution.tendon_forces)
+        dft = np.gradient(ft, t, axis=1)
+    else:
+        # A file from before tendon forces were kept: each tendon starts where it carries
+        # its fibre's force.
+        ft, dft = _tendons_in_equilibrium(problem, q, qdot, a)
     states, controls = np.vstack([q, qdot, a, ft]), np.vstack([e, tau, qddot, dft])
     return duration, cycle.speed_m_s, states, controls
 

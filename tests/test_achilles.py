@@ -165,3 +165,18 @@ def test_opensim_reads_the_exported_states_as_its_own(
         ]
     )
     np.testing.assert_allclose(theirs["tendon_force"], solved.tendon_forces * f_max, rtol=1e-12)
+
+
+def test_another_mesh_starts_from_the_solutions_tendon_forces(solved: GaitSolution) -> None:
+    """A solution resampled to another mesh keeps its tendon forces (interpolated in
+    time), not a fresh equilibrium guess."""
+    finer = get_problem(
+        ProblemConfig(intervals=14, model_path=str(BUILTIN_MODELS["gait2d_achilles"]))
+    )
+    guess = guesses.from_solution(finer, solved)
+    ft = node_layout(finer.model).states(guess.states)["ft"]
+    half = (len(solved.cycle.time) + 1) // 2
+    t_half = solved.cycle.time[:half] - solved.cycle.time[0]
+    t = finer.transcription.tau * t_half[-1]
+    for k in range(4):
+        np.testing.assert_allclose(ft[k], np.interp(t, t_half, solved.tendon_forces[:half, k]))

@@ -14,10 +14,12 @@ from typing import Any
 
 import numpy as np
 
-#: Arrays of the cycle with one column per coordinate, per muscle, per actuator.
+#: Arrays of the cycle with one column per coordinate, per muscle, per actuator, per
+#: compliant tendon (files from before compliant tendons have no tendon arrays).
 BY_COORDINATE = ("coordinates", "speeds", "joint_moments")
 BY_MUSCLE = ("excitations", "activations")
 BY_ACTUATOR = ("actuator_torques",)
+BY_TENDON = ("tendon_forces",)
 #: Ground reaction forces on each foot: anterior (x) and vertical (y) [N].
 FORCES = ("grf_right", "grf_left")
 #: The NLP's variables and multipliers, kept for warm starts: not the gait.
@@ -61,6 +63,9 @@ def solution_json(data: bytes) -> dict[str, Any]:
             out[key] = _columns(names["muscles"], npz[key])
         for key in BY_ACTUATOR:
             out[key] = _columns(names["actuators"], npz[key])
+        tendons = npz["tendon_names"] if "tendon_names" in npz.files else np.array([])
+        for key in BY_TENDON:
+            out[key] = _columns(tendons, npz[key]) if key in npz.files else {}
         for key in FORCES:
             out[key] = {"x": npz[key][:, 0].tolist(), "y": npz[key][:, 1].tolist()}
     return out

@@ -136,9 +136,10 @@ def gait_constraints(
                 0.0,
                 0.0,
             ),
-            # Excitations and actuator torques are periodic; q̈ is not constrained: with
-            # the states periodic, the dynamics at the last point would then repeat those
-            # at the first, and the duplicate constraints make the Jacobian rank-deficient.
+            # Excitations and actuator torques are periodic; q̈ (and a tendon force's rate)
+            # is not constrained: with the states periodic, the dynamics (and the muscle's
+            # equilibrium) at the last point would then repeat those at the first, and the
+            # duplicate constraints make the Jacobian rank-deficient.
             (
                 "periodic_controls",
                 layout.control_names[:nc],

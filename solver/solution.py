@@ -409,7 +409,8 @@ class GaitSolution:
     cycle : the full gait cycle (half cycle mirrored), see :class:`GaitCycle`.
     activations : (N, n_m) muscle activations over the full cycle [-].
     tendon_forces : (N, n_ft) normalised forces F̃_T of the compliant tendons over the full
-        cycle, in ``Model.compliant_muscle_names`` order [-]; no columns for rigid tendons.
+        cycle [-]; no columns for rigid tendons.
+    tendon_names : the muscles of those columns (``Model.compliant_muscle_names``).
     actuator_torques : (N, n_act) ideal actuator torques (lumbar) [N·m].
     actuator_names : names of the actuators.
     success : IPOPT converged to its tolerance.
@@ -460,6 +461,7 @@ class GaitSolution:
     model_hash: str | None = None
     code_version: str | None = None
     tendon_forces: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    tendon_names: tuple[str, ...] = ()
 
     @property
     def weighted(self) -> dict[str, float]:
@@ -558,15 +560,16 @@ def save_solution(solution: GaitSolution, path: str | Path) -> Path:
     """Write a solution to ``.npz``, once and atomically (:func:`_write_npz`): the cycle's
     keys (so :func:`load` reads it as a :class:`GaitCycle`), plus ``solution_json`` (the
     :meth:`GaitSolution.summary`, with ``model_hash`` and ``code_version``),
-    ``solution_format_version``, ``activations``, ``tendon_forces``, ``actuator_torques``,
-    ``actuator_names``, ``variables``, ``lam_x``, ``lam_g``. Lossless (float64, JSON
-    floats round-trip exactly)."""
+    ``solution_format_version``, ``activations``, ``tendon_forces``, ``tendon_names``,
+    ``actuator_torques``, ``actuator_names``, ``variables``, ``lam_x``, ``lam_g``.
+    Lossless (float64, JSON floats round-trip exactly)."""
     payload = _cycle_payload(solution.cycle)
     payload.update(
         solution_format_version=np.int64(SOLUTION_FORMAT_VERSION),
         solution_json=np.array(json.dumps(solution.summary())),
         activations=np.asarray(solution.activations, dtype=np.float64),
         tendon_forces=np.asarray(solution.tendon_forces, dtype=np.float64),
+        tendon_names=np.array(solution.tendon_names, dtype=np.str_),
         actuator_torques=np.asarray(solution.actuator_torques, dtype=np.float64),
         actuator_names=np.array(solution.actuator_names, dtype=np.str_),
         variables=np.asarray(solution.variables, dtype=np.float64),
@@ -627,11 +630,9 @@ def load_solution(path: str | Path) -> GaitSolution:
         }
         names = tuple(str(s) for s in data["actuator_names"])
         # Files from before compliant tendons carry none.
-        tendons = (
-            np.array(data["tendon_forces"])
-            if "tendon_forces" in data.files
-            else np.zeros((len(cycle.time), 0))
-        )
+        kept = "tendon_forces" in data.files
+        tendons = np.array(data["tendon_forces"]) if kept else np.zeros((len(cycle.time), 0))
+        tendon_names = tuple(str(n) for n in data["tendon_names"]) if kept else ()
     return GaitSolution(
         cycle=cycle,
         activations=arrays["activations"],
@@ -659,4 +660,5 @@ def load_solution(path: str | Path) -> GaitSolution:
         model_hash=meta.get("model_hash"),
         code_version=meta.get("code_version"),
         tendon_forces=tendons,
+        tendon_names=tendon_names,
     )

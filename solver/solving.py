@@ -140,6 +140,7 @@ def solve(
         cycle=cycle,
         activations=activations,
         tendon_forces=tendons,
+        tendon_names=problem.model.compliant_muscle_names,
         actuator_torques=torques,
         actuator_names=tuple(a.name for a in problem.model.actuators),
         success=success,

@@ -147,21 +147,21 @@ def moco_comparison(mesh: int) -> dict[str, Any]:
     import tempfile
 
     from solver.export import write_states
+    from solver.node import node_layout
     from solver.opensim_oracle.client import run_oracle
 
     problem = get_problem(ProblemConfig(intervals=mesh))
     start = guesses.from_reference(problem, SPEED)
     ours = solve(problem, {"muscle_activity": 1.0}, start, SPEED)
     osim = Path(__file__).resolve().parents[1] / "solver" / "models" / "2D_gait.osim"
-    nq = len(problem.model.coordinates)
-    x = start.states
+    x = node_layout(problem.model).states(start.states)
     with tempfile.TemporaryDirectory() as tmp:
         half = write_states(
             problem.model,
             problem.transcription.tau * start.duration_s,
-            x[:nq].T,
-            x[nq : 2 * nq].T,
-            x[2 * nq :].T,
+            x["q"].T,
+            x["qdot"].T,
+            x["a"].T,
             Path(tmp) / "guess.sto",
         )
         moco = run_oracle(

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from derived import check_derivation, check_import_and_opensim
 
+from api.solution import solution_json
 from solver import guess as guesses
 from solver.export import export_states
 from solver.layout import control_names, state_names
@@ -136,8 +137,14 @@ def test_the_tendon_forces_are_kept_over_the_full_cycle(
     # TRICEPS = (gastroc_r, soleus_r, gastroc_l, soleus_l): the second half's right soleus
     # is the first half's left one.
     np.testing.assert_array_equal(full[n - 1 :, 1], ft[3])
-    again = load_solution(save_solution(solved, tmp_path / "s.npz"))
+    saved = save_solution(solved, tmp_path / "s.npz")
+    again = load_solution(saved)
     np.testing.assert_array_equal(again.tendon_forces, full)
+    assert again.tendon_names == TRICEPS
+    # The service's reader (numpy only) gives them by muscle.
+    served = solution_json(saved.read_bytes())["tendon_forces"]
+    assert list(served) == list(TRICEPS)
+    np.testing.assert_array_equal(served["soleus_l"], full[:, 3])
     states = export_states(problem.model, solved, tmp_path / "states.sto")
     header = next(line for line in states.read_text().splitlines() if line.startswith("time"))
     columns = header.split("\t")

@@ -27,7 +27,7 @@ from PIL import Image
 from api import routes
 from api.app import create_app
 from api.settings import Settings
-from api.solution import BY_ACTUATOR, BY_COORDINATE, BY_MUSCLE, FORCES, NOT_SHOWN
+from api.solution import BY_ACTUATOR, BY_COORDINATE, BY_MUSCLE, BY_TENDON, FORCES, NOT_SHOWN
 from api.views import METRIC_PREFIXES
 from solver.solution import save_solution
 from tuner import storage
@@ -233,13 +233,22 @@ def test_the_solution_reader_covers_what_the_solver_writes(tmp_path: Path) -> No
     path = save_solution(solution_of(smallest_cycle()), tmp_path / "s.npz")
     with np.load(path, allow_pickle=False) as npz:
         written = set(npz.files)
-    read = {*BY_COORDINATE, *BY_MUSCLE, *BY_ACTUATOR, *FORCES, "time", "solution_json"}
+    read = {
+        *BY_COORDINATE,
+        *BY_MUSCLE,
+        *BY_ACTUATOR,
+        *BY_TENDON,
+        *FORCES,
+        "time",
+        "solution_json",
+    }
     metadata = {
         "format_version",
         "solution_format_version",
         "coordinate_names",
         "muscle_names",
         "actuator_names",
+        "tendon_names",
         "body_mass_kg",
         "speed_m_s",
         "half_cycle",

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import pytest
 
 from solver import paths, skeleton
-from solver.model import Model
-from solver.node import node_function
-
-INPUTS = ("q", "qdot", "qddot", "a", "e", "tau_act")
+from solver.model import BUILTIN_MODELS, Model, load_model
+from solver.node import INPUTS, node_function
 
 
 def _point(model: Model, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -25,10 +24,16 @@ def _point(model: Model, rng: np.random.Generator) -> dict[str, np.ndarray]:
         "a": rng.uniform(0.05, 0.9, len(model.muscles)),
         "e": rng.uniform(0.05, 0.9, len(model.muscles)),
         "tau_act": rng.uniform(-50, 50, len(model.actuators)),
+        # Compliant tendons (none in the published model): forces and rates in walking's
+        # range.
+        "ft": rng.uniform(0.05, 1.0, len(model.compliant_muscle_names)),
+        "dft": rng.uniform(-5, 5, len(model.compliant_muscle_names)),
     }
 
 
-def test_jacobians_match_central_differences(model: Model) -> None:
+@pytest.mark.parametrize("name", ["gait2d", "gait2d_achilles"])
+def test_jacobians_match_central_differences(name: str) -> None:
+    model = load_model(BUILTIN_MODELS[name])
     f = node_function(model)
     sizes = [f.size1_in(i) for i in range(f.n_in())]
     x = ca.SX.sym("x", sum(sizes))

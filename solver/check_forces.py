@@ -35,9 +35,9 @@ SPRING_TOLERANCE = 1e-9  # [N·m]
 EQUILIBRIUM_TOLERANCE = 1e-9  # [-]
 
 # Compliant tendons' states in the muscle rows: F̃_T uniform in this range [-], its rate
-# uniform in ±TENDON_FORCE_RATE_MAX [1/s].
+# uniform in ±TENDON_FORCE_RATE_DRAWN [1/s].
 TENDON_FORCE_RANGE = (0.0, 1.0)
-TENDON_FORCE_RATE_MAX = 10.0
+TENDON_FORCE_RATE_DRAWN = 10.0
 
 # Contact states: in every state but each fifth, pelvis_ty is shifted so that one sphere
 # (taking turns) is indented by a depth drawn in this range [m]; every third state has
@@ -136,9 +136,11 @@ def _muscle_request(
         "muscles": list(model.muscle_names),
         "activation": states["activation"].tolist(),
         "compliant": list(model.compliant_muscle_names),
-        "tendon_force": (TENDON_FORCE_RANGE[1] * tendon_rng.random((n_states, n_ft))).tolist(),
+        "tendon_force": np.interp(
+            tendon_rng.random((n_states, n_ft)), (0.0, 1.0), TENDON_FORCE_RANGE
+        ).tolist(),
         "tendon_force_rate": (
-            TENDON_FORCE_RATE_MAX * (2 * tendon_rng.random((n_states, n_ft)) - 1)
+            TENDON_FORCE_RATE_DRAWN * (2 * tendon_rng.random((n_states, n_ft)) - 1)
         ).tolist(),
     }
     if excitation:
@@ -176,7 +178,8 @@ def muscle_arrays(model: Model, osim_path: Path, n_states: int, seed: int) -> di
     """Our muscle quantities and OpenSim's outputs [n × n_m], at OpenSim's l_MT and v_MT.
 
     Keys ``ours.<name>`` and ``theirs.<name>`` for ``fiber_length``, ``fiber_velocity``,
-    ``active_fiber_force``, ``passive_fiber_force``, ``fiber_force``, ``tendon_force``.
+    ``active_fiber_force``, ``passive_fiber_force``, ``fiber_force``, ``tendon_force``, and
+    ``equilibrium`` [n × n_compliant] (the compliant tendons' residuals).
     """
     request = _muscle_request(model, osim_path, n_states, seed, False)
     res = run_oracle("fiber_force", request)
@@ -189,7 +192,11 @@ def muscle_arrays(model: Model, osim_path: Path, n_states: int, seed: int) -> di
         "fiber_force": [s.fiber.total for s in mts],
         "tendon_force": [s.tendon_force for s in mts],
     }
-    out = {f"ours.{k}": np.column_stack(v) for k, v in ours.items()}
+    by_name = dict(zip(model.muscle_names, mts, strict=True))
+    ours["equilibrium"] = [by_name[n].equilibrium for n in model.compliant_muscle_names]
+    out = {
+        f"ours.{k}": np.column_stack(v) if v else np.zeros((n_states, 0)) for k, v in ours.items()
+    }
     out.update({f"theirs.{k}": res[k] for k in ours})
     return out
 
@@ -266,16 +273,12 @@ def compare_equilibrium(model: Model, osim_path: Path, n_states: int, seed: int)
     """Each compliant tendon's equilibrium residual F̃_T − F_M cos α / F_max vs OpenSim's
     ``getEquilibriumResidual`` (implicit tendon dynamics), at OpenSim's l and v and the
     drawn tendon forces and rates; the fibre and tendon force row covers the forces."""
-    request = _muscle_request(model, osim_path, n_states, seed, False)
-    res = run_oracle("fiber_force", request)
-    states = _our_muscles(model, res, request)
-    by_name = dict(zip(model.muscle_names, states, strict=True))
-    ours = np.column_stack([by_name[n].equilibrium for n in model.compliant_muscle_names])
+    a = muscle_arrays(model, osim_path, n_states, seed)
     return error_row(
         "compliant tendon equilibrium residual",
         "OpenSim DeGrooteFregly2016Muscle getEquilibriumResidual",
-        ours,
-        res["equilibrium"],
+        a["ours.equilibrium"],
+        a["theirs.equilibrium"],
         unit="-",
         max_tolerance=EQUILIBRIUM_TOLERANCE,
     )

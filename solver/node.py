@@ -158,11 +158,8 @@ def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Fun
         l_mt = paths.muscle_tendon_length(model, m, q)
         v_mt = paths.lengthening_speed(model, m, q, qdot)
         k = tendon.get(m.name)
-        st = (
-            muscles.muscle_tendon_force(m, a[i], l_mt, v_mt)
-            if k is None
-            else muscles.muscle_tendon_force(m, a[i], l_mt, v_mt, ft[k], dft[k])
-        )
+        state = () if k is None else (ft[k], dft[k])
+        st = muscles.muscle_tendon_force(m, a[i], l_mt, v_mt, *state)
         if k is not None:
             equilibrium.append(st.equilibrium)
         for name, r in paths.moment_arms(model, m, q).items():

@@ -13,9 +13,10 @@ point 5: the ankle and push-off). The derived model:
   (``ignore_tendon_compliance`` false) with ``tendon_strain_at_one_norm_force``
   ``--strain`` (default 0.10) and OpenSim's implicit tendon dynamics (the normalised
   tendon force is the state; De Groote et al. 2016, Ann Biomed Eng 44:2922);
-* leaves the other tendons rigid: at 4.9 % strain they stretch less than 5 mm in walking,
-  and each compliant tendon costs the NLP a state, a control and an equilibrium row per
-  point.
+* leaves the other tendons rigid: at their 4.9 % strain they stretch at most 16 mm at
+  the maximum isometric force (the hamstrings' 0.326 m slack length, the longest), half
+  the triceps' strain, and each compliant tendon costs the NLP a state, a control and an
+  equilibrium row per point.
 
 The importer reads the output (``gaittune model import solver/models/2D_gait_achilles.osim
 --output solver/models/gait2d_achilles.json``).
@@ -29,7 +30,7 @@ import argparse
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from derive_toe_model import DEFAULT_SOURCE, ROOT, SIDES, _child, _named, write_derived
+from derive_toe_model import DEFAULT_SOURCE, ROOT, SIDES, child, named, write_derived
 
 DEFAULT_OUT = ROOT / "solver" / "models" / "2D_gait_achilles.osim"
 MUSCLES = ("gastroc", "soleus")
@@ -39,9 +40,9 @@ def free_achilles(root: ET.Element, strain: float) -> None:
     """Make the triceps surae's tendons compliant, with ``strain`` at one normalised force."""
     for side in SIDES:
         for muscle in MUSCLES:
-            element, _ = _named(root, "DeGrooteFregly2016Muscle", f"{muscle}_{side}")
-            _child(element, "ignore_tendon_compliance").text = "false"
-            _child(element, "tendon_strain_at_one_norm_force").text = repr(strain)
+            element, _ = named(root, "DeGrooteFregly2016Muscle", f"{muscle}_{side}")
+            child(element, "ignore_tendon_compliance").text = "false"
+            child(element, "tendon_strain_at_one_norm_force").text = repr(strain)
             mode = element.find("tendon_compliance_dynamics_mode")
             if mode is None:
                 mode = ET.SubElement(element, "tendon_compliance_dynamics_mode")

@@ -46,14 +46,14 @@ def _format(values: list[float]) -> str:
     return " ".join(repr(v) for v in values)
 
 
-def _child(parent: ET.Element, tag: str) -> ET.Element:
+def child(parent: ET.Element, tag: str) -> ET.Element:
     found = parent.find(tag)
     if found is None:
         raise ValueError(f"{parent.tag} {parent.get('name')!r} has no <{tag}>")
     return found
 
 
-def _named(root: ET.Element, tag: str, name: str) -> tuple[ET.Element, ET.Element]:
+def named(root: ET.Element, tag: str, name: str) -> tuple[ET.Element, ET.Element]:
     """The element ``<tag name=name>`` and its parent."""
     for parent in root.iter():
         for child in parent:
@@ -65,9 +65,9 @@ def _named(root: ET.Element, tag: str, name: str) -> tuple[ET.Element, ET.Elemen
 def free_toes(root: ET.Element, stiffness: float, viscosity: float) -> None:
     """Turn the mtp welds into pins, move the forefoot spheres to the toes and add the
     passive mtp springs, in place."""
-    components = _child(_child(root, "Model"), "components")
+    components = child(child(root, "Model"), "components")
     for side in SIDES:
-        weld, joints = _named(root, "WeldJoint", f"mtp_{side}")
+        weld, joints = named(root, "WeldJoint", f"mtp_{side}")
         pin = ET.Element("PinJoint", {"name": f"mtp_{side}"})
         pin.extend(list(weld))
         coords = ET.SubElement(pin, "coordinates")
@@ -76,12 +76,12 @@ def free_toes(root: ET.Element, stiffness: float, viscosity: float) -> None:
         joints.insert(list(joints).index(weld), pin)
         joints.remove(weld)
 
-        offset, _ = _named(weld, "PhysicalOffsetFrame", f"calcn_{side}_offset")
-        mtp_at = _vector(_child(offset, "translation").text)
-        sphere, _ = _named(root, "ContactSphere", f"front_{side}")
-        at = _vector(_child(sphere, "location").text)
-        _child(sphere, "socket_frame").text = f"/bodyset/toes_{side}"
-        _child(sphere, "location").text = _format([a - b for a, b in zip(at, mtp_at, strict=True)])
+        offset, _ = named(weld, "PhysicalOffsetFrame", f"calcn_{side}_offset")
+        mtp_at = _vector(child(offset, "translation").text)
+        sphere, _ = named(root, "ContactSphere", f"front_{side}")
+        at = _vector(child(sphere, "location").text)
+        child(sphere, "socket_frame").text = f"/bodyset/toes_{side}"
+        child(sphere, "location").text = _format([a - b for a, b in zip(at, mtp_at, strict=True)])
 
         spring = ET.SubElement(
             components, "SpringGeneralizedForce", {"name": f"mtp_passive_{side}"}
@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
 def write_derived(tree: ET.ElementTree, suffix: str, source: Path, out: Path, how: str) -> None:
     """Write a derived model: its name gains ``_suffix``, a header comment says ``how``."""
     root = tree.getroot()
-    model = _child(root, "Model")
+    model = child(root, "Model")
     model.set("name", f"{model.get('name')}_{suffix}")
     ET.indent(tree, space="\t")
     out.write_text(

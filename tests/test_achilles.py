@@ -187,3 +187,38 @@ def test_another_mesh_starts_from_the_solutions_tendon_forces(solved: GaitSoluti
     t = finer.transcription.tau * t_half[-1]
     for k in range(4):
         np.testing.assert_allclose(ft[k], np.interp(t, t_half, solved.tendon_forces[:half, k]))
+
+
+@pytest.mark.opensim
+def test_the_solved_tendons_are_in_opensims_equilibrium(
+    problem: BuiltProblem, solved: GaitSolution
+) -> None:
+    """OpenSim's own ``getEquilibriumResidual`` at the solution's points (its q, q̇,
+    activations, tendon forces and rates set as OpenSim's state): the independent check
+    of what the NLP claims. What remains is the path fits' error alone (our residual at
+    OpenSim's own l_MT and v_MT is OpenSim's), within what a 0.2 mm l_MT error makes of a
+    48 mm soleus fibre; a rate of the wrong sign would leave residuals of order 0.1."""
+    from solver.check_forces import _our_muscles, _request
+    from solver.opensim_oracle.client import run_oracle
+
+    _, _, x, u = problem.unpack(solved.variables, solved.speed_m_s)
+    sizes = node_layout(problem.model)
+    xs, us = sizes.states(x), sizes.controls(u)
+    request = {
+        **_request(problem.model, ACHILLES_OSIM, {"q": xs["q"].T, "qdot": xs["qdot"].T}),
+        "muscles": list(problem.model.muscle_names),
+        "activation": xs["a"].T.tolist(),
+        "compliant": list(TRICEPS),
+        "tendon_force": xs["ft"].T.tolist(),
+        "tendon_force_rate": us["dft"].T.tolist(),
+    }
+    res = run_oracle("fiber_force", request)
+    theirs = res["equilibrium"]
+    assert theirs.shape == (x.shape[1], 4)
+    assert np.abs(theirs).max() < 2e-3
+    mts = _our_muscles(problem.model, res, request)
+    by_name = dict(zip(problem.model.muscle_names, mts, strict=True))
+    ours = np.column_stack([by_name[m].equilibrium for m in TRICEPS])
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-9)
+    flipped = run_oracle("fiber_force", {**request, "tendon_force_rate": (-us["dft"].T).tolist()})
+    assert np.abs(flipped["equilibrium"]).max() > 50 * np.abs(theirs).max()

@@ -73,6 +73,7 @@ def resolve_rows(
     (the best trial's gait), with each re-solve's objective and the stored one's."""
     rows = []
     for t in best[:n]:
+        stored = stored_objective(t)
         for label in RESOLVE_STARTS:
             outcome = run_trial(context, weights_of(t), start if label != "cold" else None)
             m = outcome.metrics
@@ -84,7 +85,7 @@ def resolve_rows(
                     "class": outcome.failure.name,
                     "r2_overall": m.r2_overall if m else math.nan,
                     "rmse_sd_overall": m.rmse_sd_overall if m else math.nan,
-                    "stored_objective": stored_objective(t),
+                    "stored_objective": stored,
                     "objective": outcome.solution.objective if outcome.solution else math.nan,
                     "iterations": outcome.iterations,
                     **{f"weight/{k}": w for k, w in outcome.weights.items()},

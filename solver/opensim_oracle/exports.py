@@ -81,8 +81,7 @@ def states_table(request: dict[str, Any]) -> dict[str, np.ndarray]:
 
     Request: ``osim``, ``states`` (path), ``muscles`` (names). Returns ``tendon_force``
     [n × n_muscles] [N] (``getTendonForce`` after ``realizeDynamics``, the implicit
-    tendon force rate at its default 0) and ``columns`` (the file's state count, one
-    value).
+    tendon force rate at its default 0).
     """
     quiet()
     model = osim.Model(request["osim"])
@@ -98,7 +97,7 @@ def states_table(request: dict[str, Any]) -> dict[str, np.ndarray]:
         state = trajectory.get(i)
         model.realizeDynamics(state)
         force[i] = [m.getTendonForce(state) for m in muscles]
-    return {"tendon_force": force, "columns": np.array([table.getNumColumns()])}
+    return {"tendon_force": force}
 
 
 TASKS = {"inverse_dynamics_external": inverse_dynamics_external, "states_table": states_table}

@@ -51,6 +51,9 @@ class ProblemConfig:
         converges within ``polish_iterations`` (at most ``max_iterations``); ``None`` (or
         a value not below ``tolerance``) for no polish. A solve with ``max_wall_time_s``
         is not polished.
+    warm_to_polish : a warm start (one with multipliers) solves straight to
+        ``polish_tolerance`` and is not polished after; ``False``: it solves to
+        ``tolerance`` and is polished as a cold start is.
     constraint_tolerance : IPOPT ``constr_viol_tol``, the largest (scaled) constraint
         violation of a solution; smaller ones are not reported as a failure's cause.
     max_iterations : IPOPT ``max_iter`` (per attempt).
@@ -69,6 +72,7 @@ class ProblemConfig:
     tolerance: float = OPTIMALITY_TOLERANCE
     polish_tolerance: float | None = POLISH_TOLERANCE
     polish_iterations: int = POLISH_ITERATIONS
+    warm_to_polish: bool = False
     constraint_tolerance: float = CONSTRAINT_TOLERANCE
     max_iterations: int = 2000
     max_wall_time_s: float | None = None
@@ -97,6 +101,11 @@ class ProblemConfig:
                 f"max_wall_time_s must be positive and finite or None, got {self.max_wall_time_s!r}"
             )
 
+    @property
+    def polishing(self) -> bool:
+        """Whether a converged solve is taken further, to ``polish_tolerance``."""
+        return self.polish_tolerance is not None and self.polish_tolerance < self.tolerance
+
 
 #: The fields of :class:`ProblemConfig` that shape the NLP's variables and constraints (the
 #: others are IPOPT's settings): a solution of one warm-starts any problem equal in these.
@@ -114,6 +123,7 @@ IPOPT_FIELDS = (
     "tolerance",
     "polish_tolerance",
     "polish_iterations",
+    "warm_to_polish",
     "constraint_tolerance",
     "max_iterations",
     "max_wall_time_s",

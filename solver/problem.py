@@ -185,7 +185,8 @@ class BuiltProblem:
     def solver(self, strategy: str) -> ca.Function:
         """IPOPT on this NLP with one of :data:`STRATEGIES`: ``adaptive`` (adaptive μ, a
         cold start), ``monotone`` (monotone μ, the retry after a failure), ``warm`` (keeps
-        the initial point and multipliers; adaptive μ from 1e-4), ``polish`` (``warm`` to
+        the initial point and multipliers; adaptive μ from 1e-4; to ``polish_tolerance`` with
+        ``warm_to_polish``), ``polish`` (``warm`` to
         ``polish_tolerance`` within ``polish_iterations``, from a converged solution).
 
         The variants share the problem's derivative Functions (built once, small) and are
@@ -239,6 +240,8 @@ class BuiltProblem:
                 opts["ipopt.max_iter"] = min(
                     self.config.polish_iterations, self.config.max_iterations
                 )
+            if strategy == "warm" and self.config.warm_to_polish and self.config.polishing:
+                opts["ipopt.tol"] = self.config.polish_tolerance
             try:
                 found = ca.nlpsol("gait", "ipopt", self.nlp, opts)
             except RuntimeError as exc:

@@ -64,7 +64,8 @@ def solve(
 
     A cold start runs ``adaptive`` then, if that fails, ``monotone``; a warm start
     ``warm`` then ``monotone``; a converged attempt is polished (``polish``, see
-    :class:`~solver.config.ProblemConfig`), unless the solve has a wall-time limit.
+    :class:`~solver.config.ProblemConfig`), unless the solve has a wall-time limit or is
+    a warm start solved straight to the polish tolerance (``warm_to_polish``).
     ``iterations`` and ``wall_time_s`` count every attempt, ``status`` is the accepted
     one's.
 
@@ -110,11 +111,12 @@ def solve(
     accepted = attempts[-1]
     config = problem.config
     # Under a wall-time limit the attempts already had all of it: no polish.
+    polished_already = accepted.strategy == "warm" and config.warm_to_polish
     if (
         stats["success"]
-        and config.polish_tolerance is not None
-        and config.polish_tolerance < config.tolerance
+        and config.polishing
         and config.max_wall_time_s is None
+        and not polished_already
     ):
         start = {
             **args,

@@ -17,6 +17,7 @@ the peak resident memory.
 
     python studies/benchmark_inner.py --mesh 50 --vectors 20 --cot-led 10 [--json FILE]
     python studies/benchmark_inner.py --vectors 0 --cot-led 8 --metabolic bhargava2004_huber
+    python studies/benchmark_inner.py --vectors 10 --cot-led 8 --both-warm   # warm strategies
     python studies/benchmark_inner.py --only-moco --json FILE   # Moco's prediction, ~1 h
 
 A figure for a machine is a median over solves measured side by side in one run; compare
@@ -26,6 +27,7 @@ peers (another commit, another machine) by running this script on each.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import resource
 import statistics
@@ -115,7 +117,7 @@ def record(label: str, start: str, s: GaitSolution, runs: list[Run]) -> None:
     )
     print(
         f"{label:<34} {start:<5} {s.status:<28} it {s.iterations:5d}  {s.wall_time_s:7.1f} s  "
-        f"RSS {peak_rss_mib():6.0f} MiB",
+        f"f {s.objective:.6g}  RSS {peak_rss_mib():6.0f} MiB",
         flush=True,
     )
 
@@ -203,6 +205,17 @@ def main(argv: list[str] | None = None) -> int:
         help="cot's metabolic model (default: %(default)s)",
     )
     parser.add_argument(
+        "--warm-to-polish",
+        action="store_true",
+        help="warm starts solve straight to the polish tolerance (ProblemConfig.warm_to_polish)",
+    )
+    parser.add_argument(
+        "--both-warm",
+        action="store_true",
+        help="also solve each warm start with the other warm strategy, from the same start "
+        "(recorded as start 'warm*')",
+    )
+    parser.add_argument(
         "--ipopt",
         action="append",
         default=[],
@@ -230,6 +243,7 @@ def main(argv: list[str] | None = None) -> int:
             scheme=args.scheme,
             metabolic_model=args.metabolic,
             ipopt_options=ipopt,
+            warm_to_polish=args.warm_to_polish,
         )
     )
     try:
@@ -257,12 +271,21 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(args.seed)
     pool = [s for s in alone.values() if s.success]
 
+    # The same NLP with the other warm strategy (no rebuild), for side-by-side warm solves.
+    other = get_problem(
+        dataclasses.replace(problem.config, warm_to_polish=not problem.config.warm_to_polish)
+    )
+
     def cold_and_warm(label: str, w: dict[str, float]) -> None:
         cold = solve(problem, w, default, SPEED, mean, weight)
         record(label, "cold", cold, runs)
         seed = guesses.closest_solution(pool, w)
-        warm = solve(problem, w, guesses.from_solution(problem, seed), SPEED, mean, weight)
+        start = guesses.from_solution(problem, seed)
+        warm = solve(problem, w, start, SPEED, mean, weight)
         record(label, "warm", warm, runs)
+        if args.both_warm:
+            record(label, "warm*", solve(other, w, start, SPEED, mean, weight), runs)
+        # Only the default strategy's solves seed later ones: the sequence stays the same.
         pool.extend(s for s in (cold, warm) if s.success)
 
     for i in range(args.vectors):
@@ -298,6 +321,11 @@ def main(argv: list[str] | None = None) -> int:
         ),
         "cot_led_cold": summarise(led, "cold"),
         "cot_led_warm": summarise(led, "warm"),
+        "warm_to_polish": args.warm_to_polish,
+        "random_warm_other_strategy": summarise(
+            [r for r in runs if r.label.startswith("random")], "warm*"
+        ),
+        "cot_led_warm_other_strategy": summarise(led, "warm*"),
         "all_cold": summarise(runs, "cold"),
         "peak_rss_mib": peak_rss_mib(),
     }

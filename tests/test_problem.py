@@ -529,3 +529,14 @@ def test_a_converged_solve_is_polished_to_its_optimum() -> None:
     assert [a.strategy for a in solve(timed, weights, start, speed).attempts] == ["adaptive"]
     with pytest.raises(ValueError, match="polish_tolerance"):
         ProblemConfig(polish_tolerance=0.0)
+    # A warm start: solved to 1e-4 and polished, or (warm_to_polish) straight to 1e-6, in
+    # one attempt that ends as close to its optimum as a polished solve does.
+    warm_start = guesses.from_solution(polishing, cot)
+    warm = solve(polishing, weights, warm_start, speed)
+    assert [a.strategy for a in warm.attempts] == ["warm", "polish"]
+    direct_problem = get_problem(ProblemConfig(intervals=mesh, warm_to_polish=True))
+    direct = solve(direct_problem, weights, warm_start, speed)
+    assert direct.success and [a.strategy for a in direct.attempts] == ["warm"]
+    its_optimum = solve(tight, weights, guesses.from_solution(tight, direct), speed)
+    assert its_optimum.success
+    assert abs(objective(direct) / objective(its_optimum) - 1) < 1e-4

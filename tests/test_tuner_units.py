@@ -395,3 +395,24 @@ def test_solve_statistics_split_cold_and_warm_starts() -> None:
         "p90_s": 45.0,
         "max_s": 45.0,
     }
+
+
+STUDIES = Path(__file__).resolve().parents[1] / "studies"
+
+
+@pytest.mark.parametrize("path", sorted(STUDIES.glob("*.yaml")), ids=lambda p: p.name)
+def test_every_committed_study_definition_loads(path: Path) -> None:
+    definition = load_definition(path)
+    assert definition.name and definition.criteria
+
+
+def test_a_study_budget_sets_how_warm_starts_end() -> None:
+    from tuner.objective import _budget_config
+
+    direct = load_definition(STUDIES / "realism_search_gait2d_warm_direct.yaml")
+    polished = load_definition(STUDIES / "realism_search_gait2d.yaml")
+    for definition, expected in ((direct, True), (polished, False)):
+        context = build_context(definition, {})
+        warm = _budget_config(context, warm=True, wall_time_left_s=None)
+        assert warm.warm_to_polish is expected
+        assert warm.max_iterations == definition.budget.warm_iterations and not warm.retry

@@ -109,6 +109,12 @@ class Budget(BaseModel):
     warm_iterations : iterations of a warm start before it is abandoned for a cold solve
         from the reference walk (a warm start that wanders can cost several times a cold
         one: ``studies/benchmark_inner.py`` reports its worst case).
+    warm_to_polish : a warm start solves straight to the polish tolerance instead of
+        converging at IPOPT's ``tol`` and being polished
+        (:attr:`solver.config.ProblemConfig.warm_to_polish`). Off by default: in the
+        gait2d search it took fewer iterations when it converged, but more warm starts
+        ran out of ``warm_iterations`` and were solved again cold
+        (``studies/realism_search_gait2d_warm_direct.yaml``).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -116,6 +122,7 @@ class Budget(BaseModel):
     iterations: int = Field(default=2000, ge=1, le=100_000)
     wall_time_s: float | None = Field(default=None, gt=0)
     warm_iterations: int = Field(default=300, ge=1, le=100_000)
+    warm_to_polish: bool = False
 
 
 def _check_weights(value: dict[str, float]) -> dict[str, float]:

@@ -205,6 +205,7 @@ def _budget_config(
         max_iterations=budget.warm_iterations if warm else budget.iterations,
         retry=not warm,
         max_wall_time_s=wall_time_left_s,
+        warm_to_polish=budget.warm_to_polish,
     )
 
 

@@ -25,11 +25,18 @@ TRANS_ACC_MAX = 80.0
 TENDON_FORCE_BOUNDS = (0.0, 5.0)
 TENDON_FORCE_RATE_MAX = 100.0
 TENDON_FORCE_RATE_SCALE = 10.0
+#: A muscle's metabolic slack t [W] (an epigraph ``cot``): at least 0 (the total rate's
+#: floor); the upper bound, far above any muscle's rate in walking, keeps it finite; its
+#: scale is a muscle's typical rate in walking (≈ 150 W over 18 muscles).
+EPIGRAPH_BOUNDS_W = (0.0, 1e4)
+EPIGRAPH_SCALE_W = 10.0
 
 
-def variable_bounds(model: Model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def variable_bounds(
+    model: Model, epigraph: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Lower/upper bounds of the states (q, q̇, a, F̃_T) and the controls (e, τ_act, q̈,
-    dF̃_T/dt) [SI]."""
+    dF̃_T/dt, and with ``epigraph`` each muscle's metabolic slack t) [SI]."""
     q_lo, q_hi, v_lo, v_hi, acc = [], [], [], [], []
     for c in model.coordinates:
         lo, hi = c.working_range
@@ -55,15 +62,17 @@ def variable_bounds(model: Model) -> tuple[np.ndarray, np.ndarray, np.ndarray, n
     r_hi = [TENDON_FORCE_RATE_MAX] * n_ft
     x_lo = np.array(q_lo + v_lo + a_lo + f_lo)
     x_hi = np.array(q_hi + v_hi + a_hi + f_hi)
-    u_lo = np.array(a_lo + t_lo + [-a for a in acc] + [-r for r in r_hi])
-    u_hi = np.array(a_hi + t_hi + acc + r_hi)
+    n_epi = len(model.muscles) if epigraph else 0
+    e_lo, e_hi = [EPIGRAPH_BOUNDS_W[0]] * n_epi, [EPIGRAPH_BOUNDS_W[1]] * n_epi
+    u_lo = np.array(a_lo + t_lo + [-a for a in acc] + [-r for r in r_hi] + e_lo)
+    u_hi = np.array(a_hi + t_hi + acc + r_hi + e_hi)
     return x_lo, x_hi, u_lo, u_hi
 
 
-def scales(model: Model) -> tuple[np.ndarray, np.ndarray]:
+def scales(model: Model, epigraph: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Typical magnitudes of the states and the controls [SI]: the NLP sees each variable
     divided by its scale, so that all are O(1) in walking (bounds are far wider than
-    typical values)."""
+    typical values). ``epigraph``: with the metabolic slacks, last among the controls."""
     rot = np.array([c.kind == "rotational" for c in model.coordinates])
     q = np.ones(len(rot))
     qdot = np.where(rot, 5.0, 1.0)
@@ -72,7 +81,8 @@ def scales(model: Model) -> tuple[np.ndarray, np.ndarray]:
     tau = np.full(len(model.actuators), 50.0)
     n_ft = len(model.compliant_muscle_names)
     ft, dft = np.ones(n_ft), np.full(n_ft, TENDON_FORCE_RATE_SCALE)
-    return np.concatenate([q, qdot, act, ft]), np.concatenate([act, tau, qddot, dft])
+    epi = np.full(len(model.muscles) if epigraph else 0, EPIGRAPH_SCALE_W)
+    return np.concatenate([q, qdot, act, ft]), np.concatenate([act, tau, qddot, dft, epi])
 
 
 def check_speed(speed_m_s: float) -> float:

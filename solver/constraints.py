@@ -1,5 +1,6 @@
 """The NLP's constraint blocks: collocation defects, skeleton dynamics, half-cycle
-symmetry and penetration, each a named block of rows × points.
+symmetry, tendon equilibrium, an epigraph ``cot``'s slack floors and penetration, each a
+named block of rows × points.
 
 Every block is affine in the point kernel's values ψ (:mod:`solver.pointwise`) given the
 variables, as the derivative assembly (:mod:`solver.assembly`) requires.
@@ -47,9 +48,9 @@ class Constraints:
     blocks: tuple[Block, ...]
 
 
-def mirror_matrices(model: Model) -> tuple[np.ndarray, np.ndarray]:
+def mirror_matrices(model: Model, epigraph: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Permutations swapping legs: of the states (q, q̇, a, F̃_T) and of the controls (e, τ,
-    q̈, dF̃_T/dt)."""
+    q̈, dF̃_T/dt, and with ``epigraph`` the muscles' metabolic slacks)."""
 
     def swap(names: tuple[str, ...]) -> np.ndarray:
         return np.eye(len(names))[mirror_indices(names)]
@@ -57,8 +58,9 @@ def mirror_matrices(model: Model) -> tuple[np.ndarray, np.ndarray]:
     pq, pm = swap(model.coordinate_names), swap(model.muscle_names)
     pa = swap(tuple(a.name for a in model.actuators))
     pt = swap(model.compliant_muscle_names)
+    pe = pm if epigraph else np.zeros((0, 0))
     blocks_x = [b for b in (pq, pq, pm, pt) if b.size]
-    blocks_u = [b for b in (pm, pa, pq, pt) if b.size]
+    blocks_u = [b for b in (pm, pa, pq, pt, pe) if b.size]
     return ca.diagcat(*blocks_x).full(), ca.diagcat(*blocks_u).full()
 
 
@@ -109,6 +111,7 @@ def gait_constraints(
     shift = ca.SX.zeros(layout.n_x)
     speed = layout.speed(w, p[layout.speed_parameter])
     shift[tx] = speed * layout.duration(w) / x_scale[tx]
+    epigraph_muscles = model.muscle_names if layout.epigraph_rows else ()
     return stack(
         [
             # Collocation defects in the states' scales (ψ holds T·ẋ / scale).
@@ -154,6 +157,16 @@ def gait_constraints(
                 part("equilibrium"),
                 0.0,
                 0.0,
+            ),
+            # An epigraph cot: each muscle's slack is at least its two floors, E and
+            # m · 1 W/kg + Ẇ (and 0, its bound), in the slacks' scale.
+            (
+                "epigraph",
+                tuple(f"epigraph_total:{m}" for m in epigraph_muscles)
+                + tuple(f"epigraph_heat:{m}" for m in epigraph_muscles),
+                part("epigraph"),
+                0.0,
+                np.inf,
             ),
             # Spheres may not sink beyond the contact model's reach.
             (

@@ -26,7 +26,7 @@ import numpy as np
 from solver import muscles, paths, skeleton
 from solver.bounds import TENDON_FORCE_BOUNDS
 from solver.criteria import CRITERIA, typical_size, validate_weights
-from solver.problem import NLP_FIELDS, BuiltProblem, Guess, config_dict
+from solver.problem import NLP_FIELDS, BuiltProblem, Guess, config_dict, evaluate_points
 from solver.sides import mirror_name, side_of
 from solver.solution import GaitSolution
 
@@ -35,6 +35,8 @@ GUESS_PENETRATION_M = 0.004
 GUESS_ACTIVATION = 0.1
 #: Bisections of a guessed tendon force over [0, 5]: 5/2⁴⁰ ≈ 5e-12.
 TENDON_BISECTIONS = 40
+#: A guessed metabolic slack (an epigraph ``cot``) is this far above its largest floor [W].
+EPIGRAPH_GUESS_MARGIN_W = 0.5
 
 
 def half_cycle_duration_guess(speed_m_s: float) -> float:
@@ -138,7 +140,19 @@ def _resting_muscles(
     ft, dft = _tendons_in_equilibrium(problem, q, qdot, a)
     states = np.vstack([q, qdot, a, ft])
     controls = np.vstack([np.full((nm, n), GUESS_ACTIVATION), np.zeros((na, n)), qddot, dft])
-    return Guess(states, controls, duration_s, speed_m_s)
+    return Guess(states, _with_slacks(problem, states, controls), duration_s, speed_m_s)
+
+
+def _with_slacks(problem: BuiltProblem, states: np.ndarray, controls: np.ndarray) -> np.ndarray:
+    """``controls`` [n_u × n] followed, for an epigraph ``cot``, by each muscle's metabolic
+    slack at the points: the largest of its floors (E, m · 1 W/kg + Ẇ) and 0, plus
+    :data:`EPIGRAPH_GUESS_MARGIN_W`, so that the guess is strictly inside the epigraph."""
+    if not problem.layout.epigraph_rows:
+        return controls
+    floors = evaluate_points(problem, states, controls)["metabolic_floors"]
+    nm = len(problem.model.muscles)
+    top = np.maximum(np.maximum(floors[:nm], floors[nm:]), 0.0)
+    return np.vstack([controls, top + EPIGRAPH_GUESS_MARGIN_W])
 
 
 def _tendons_in_equilibrium(
@@ -193,6 +207,11 @@ def from_solution(problem: BuiltProblem, solution: GaitSolution) -> Guess:
     check_model(problem, solution)
     duration, speed, x, u = resample_solution(problem, solution)
     if _same_problem(problem, solution):
+        rows = problem.layout.epigraph_rows
+        if rows and not solution.weights.get("cot", 0.0):
+            # Its metabolic slacks were fixed at 0 (``cot`` did not weigh): put them
+            # above their floors again.
+            u = _with_slacks(problem, x, np.delete(u, rows, axis=0))
         return Guess(x, u, duration, speed, solution.lam_x, solution.lam_g)
     return Guess(x, u, duration, speed)
 
@@ -357,7 +376,7 @@ def resample_solution(
         # its fibre's force.
         ft, dft = _tendons_in_equilibrium(problem, q, qdot, a)
     states, controls = np.vstack([q, qdot, a, ft]), np.vstack([e, tau, qddot, dft])
-    return duration, cycle.speed_m_s, states, controls
+    return duration, cycle.speed_m_s, states, _with_slacks(problem, states, controls)
 
 
 #: Coordinates of joints that the reference walk's model (``2D_gait.osim``) welds at

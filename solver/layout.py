@@ -4,7 +4,8 @@ As opty documents its decision vector, the blocks in order:
 
 - w = [T, (v), vec(X), vec(U)]: the half cycle's duration T [s], the speed v [m/s] when it
   is free, the states X [n_x × n_points] = (q, q̇, a, F̃_T) and the controls U
-  [n_u × n_points] = (e, τ_act, q̈, dF̃_T/dt), each matrix stored column by column (one
+  [n_u × n_points] = (e, τ_act, q̈, dF̃_T/dt, and with an epigraph ``cot`` each muscle's
+  metabolic slack t [W]), each matrix stored column by column (one
   point after the other) and each variable divided by its scale
   (:func:`solver.bounds.scales`);
 - p = [w_crit, v, vec(Ȳ), vec(W)]: the weight of each criterion (in
@@ -31,6 +32,9 @@ from solver.sides import LEFT, RIGHT
 #: Names of the head variables before the states, when the speed is imposed or free.
 DURATION = "duration"
 SPEED = "speed"
+#: Label prefix of a muscle's metabolic slack, the last block of the controls when
+#: ``cot``'s metabolic model is an epigraph.
+EPIGRAPH_PREFIX = "epi:"
 
 
 def state_names(model: Model) -> tuple[str, ...]:
@@ -44,14 +48,16 @@ def state_names(model: Model) -> tuple[str, ...]:
     )
 
 
-def control_names(model: Model) -> tuple[str, ...]:
-    """Labels of the controls (e, τ_act, q̈, dF̃_T/dt), e.g. ``e:soleus_r``, ``tau:lumbar``,
-    ``dft:soleus_r``."""
+def control_names(model: Model, epigraph: bool = False) -> tuple[str, ...]:
+    """Labels of the controls (e, τ_act, q̈, dF̃_T/dt, t), e.g. ``e:soleus_r``, ``tau:lumbar``,
+    ``dft:soleus_r``, ``epi:soleus_r`` (with ``epigraph``, each muscle's metabolic slack:
+    see :data:`solver.metabolics.EPIGRAPH_MODELS`)."""
     return (
         tuple(f"e:{m}" for m in model.muscle_names)
         + tuple(f"tau:{a.name}" for a in model.actuators)
         + tuple(f"qddot:{c}" for c in model.coordinate_names)
         + tuple(f"dft:{m}" for m in model.compliant_muscle_names)
+        + (tuple(f"{EPIGRAPH_PREFIX}{m}" for m in model.muscle_names) if epigraph else ())
     )
 
 
@@ -145,6 +151,11 @@ class Layout:
     def control_matrix(self, w: Any) -> Any:
         """The scaled controls [n_u × n_points] of w."""
         return _matrix(w[self.controls], self.n_u, self.n_points)
+
+    @property
+    def epigraph_rows(self) -> list[int]:
+        """Rows of the metabolic slacks in the controls (empty without an epigraph)."""
+        return [i for i, s in enumerate(self.control_names) if s.startswith(EPIGRAPH_PREFIX)]
 
     def join(self, head: Any, states: np.ndarray, controls: np.ndarray) -> np.ndarray:
         """A NumPy vector laid out as w from its blocks.

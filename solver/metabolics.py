@@ -1,6 +1,6 @@
 """Muscle metabolic energy rates [W], smooth, for one muscle at a time.
 
-Two models, each under one string key in :data:`METABOLIC_MODELS`:
+Two models, under string keys in :data:`METABOLIC_MODELS`:
 
 ``"bhargava2004"``
     Bhargava LJ, Pandy MG, Anderson FC (2004). A phenomenological model for estimating
@@ -412,12 +412,66 @@ bhargava2004_rate = _total_of(bhargava2004_terms)
 bhargava2004_huber_rate = _total_of(bhargava2004_terms, Bhargava2004Options(smoothing_type="huber"))
 umberger2010_rate = _total_of(umberger2010_terms)
 
+#: Bhargava's model with neither of the two switches on the total: E = Ȧ + Ṁ + Ṡ + Ẇ.
+_BHARGAVA_UNCLAMPED = Bhargava2004Options(
+    forbid_negative_total_power=False, enforce_minimum_heat_rate_per_muscle=False
+)
+
+
+def bhargava2004_epigraph_floors(
+    muscle: Muscle,
+    excitation: Any,
+    activation: Any,
+    fiber_length: Any,
+    fiber_velocity: Any,
+    active_fiber_force: Any,
+    fiber_force: Any,
+) -> tuple[Any, Any]:
+    """The two nonzero floors of Bhargava's total rate written as a maximum [W]:
+    ``(E, m · 1 W/kg + Ẇ)``.
+
+    With h0 = Ȧ + Ṁ + Ṡ and E = h0 + Ẇ, OpenSim's two switches with exact ``if``s give
+    the heat H = h0 + max(0, −E) = max(h0, −Ẇ) (forbid negative total power), then
+    H' = max(H, m · 1 W/kg) (minimum heat rate), and the total
+    H' + Ẇ = max(E, 0, m · 1 W/kg + Ẇ). The shortening heat's velocity switch stays
+    OpenSim's tanh blend. An epigraph slack t ≥ 0 with t ≥ E and t ≥ m + Ẇ, minimised,
+    is this maximum (``"bhargava2004_epigraph"``, :data:`EPIGRAPH_MODELS`); the smoothed
+    total differs from it by the two switches' smoothing only.
+    """
+    terms = bhargava2004_terms(
+        muscle,
+        excitation,
+        activation,
+        fiber_length,
+        fiber_velocity,
+        active_fiber_force,
+        fiber_force,
+        _BHARGAVA_UNCLAMPED,
+    )
+    return terms.total, muscle_mass(muscle) * 1.0 + terms.mechanical_work
+
+
 METABOLIC_MODELS: dict[str, MetabolicModel] = {
     "bhargava2004": bhargava2004_rate,
     "bhargava2004_huber": bhargava2004_huber_rate,
+    # The epigraph formulation reports (and its node outputs) OpenSim's smoothed rate;
+    # its NLP minimises the slacks of :data:`EPIGRAPH_MODELS` instead.
+    "bhargava2004_epigraph": bhargava2004_rate,
     "umberger2010": umberger2010_rate,
 }
-"""Per-muscle metabolic rate [W] by model key."""
+"""Per-muscle metabolic rate [W] by model key (what a solution reports)."""
+
+#: The models whose ``cot`` is an epigraph: a slack per muscle and point, bounded below by
+#: each floor the function returns and by 0, stands in for the muscle's rate in ``cot``'s
+#: objective (:func:`bhargava2004_epigraph_floors`).
+EPIGRAPH_MODELS: dict[str, Callable[..., tuple[Any, Any]]] = {
+    "bhargava2004_epigraph": bhargava2004_epigraph_floors,
+}
+
+
+def is_epigraph(key: str) -> bool:
+    """Whether the metabolic model ``key`` is an epigraph formulation."""
+    return key in EPIGRAPH_MODELS
 
 
 def metabolic_model(key: str) -> MetabolicModel:

@@ -36,6 +36,7 @@ OUTPUTS = (
     "muscle_force",
     "actuator_power",
     "equilibrium",
+    "metabolic_floors",
 )
 
 
@@ -122,9 +123,14 @@ def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Fun
     muscle_force : [n_m] tendon forces [N].
     actuator_power : [n_act] mechanical power of each actuator, τ·q̇ [W].
     equilibrium : [n_ft] each compliant tendon's F̃_T − F_M cos α / F_max [-].
+    metabolic_floors : [2 n_m] for an epigraph ``metabolic_model``
+        (:data:`solver.metabolics.EPIGRAPH_MODELS`) each muscle's E, then each muscle's
+        m · 1 W/kg + Ẇ [W] (:func:`solver.metabolics.bhargava2004_epigraph_floors`);
+        empty for the other models.
     """
     lay = node_layout(model)
     rate_fn = metabolics.metabolic_model(metabolic_model)
+    floors_fn = metabolics.EPIGRAPH_MODELS.get(metabolic_model)
     q = ca.SX.sym("q", lay.n_q)
     qdot = ca.SX.sym("qdot", lay.n_q)
     qddot = ca.SX.sym("qddot", lay.n_q)
@@ -154,6 +160,7 @@ def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Fun
 
     moments = [ca.SX(0)] * lay.n_q
     forces, rates, equilibrium = [], [], []
+    totals, heat_floors = [], []
     for i, m in enumerate(model.muscles):
         l_mt = paths.muscle_tendon_length(model, m, q)
         v_mt = paths.lengthening_speed(model, m, q, qdot)
@@ -166,11 +173,12 @@ def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Fun
             j = model.coordinate_index(name)
             moments[j] = moments[j] + r * st.tendon_force
         forces.append(st.tendon_force)
-        rates.append(
-            rate_fn(
-                m, e[i], a[i], st.fiber_length, st.fiber_velocity, st.fiber.active, st.fiber.total
-            )
-        )
+        fibre = (st.fiber_length, st.fiber_velocity, st.fiber.active, st.fiber.total)
+        rates.append(rate_fn(m, e[i], a[i], *fibre))
+        if floors_fn is not None:
+            total, heat_floor = floors_fn(m, e[i], a[i], *fibre)
+            totals.append(total)
+            heat_floors.append(heat_floor)
     act_power = []
     for k, act in enumerate(model.actuators):
         j = model.coordinate_index(act.coordinate)
@@ -207,6 +215,7 @@ def node_function(model: Model, metabolic_model: str = "bhargava2004") -> ca.Fun
             ca.vertcat(*forces),
             ca.vertcat(*act_power),
             ca.vertcat(*equilibrium) if equilibrium else ca.SX(0, 1),
+            ca.vertcat(*totals, *heat_floors) if totals else ca.SX(0, 1),
         ],
         list(INPUTS),
         list(OUTPUTS),

@@ -24,15 +24,28 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from solver import criteria
+from solver import criteria, metabolics
+from solver.bounds import EPIGRAPH_SCALE_W
 from solver.model import Model
 from solver.node import node_function, node_layout
 
 #: Parts of ψ, in order: T·ẋ over the state scales (defects), the scaled inverse-dynamics
-#: residual, each compliant tendon's equilibrium residual [-], each sphere's gap [m], each
-#: criterion's contribution at the point (its value if the whole cycle looked like this
-#: point), the regularisation integrand.
-PARTS = ("t_xdot", "residual", "equilibrium", "gap", "criteria", "regularisation")
+#: residual, each compliant tendon's equilibrium residual [-], an epigraph ``cot``'s
+#: slack over each floor (t − E, then t − (m · 1 W/kg + Ẇ), per muscle, in the slacks'
+#: scale), each sphere's gap [m], each criterion's contribution at the point (its value if
+#: the whole cycle looked like this point), an epigraph ``cot``'s contribution with the
+#: slacks in place of the rates (what the objective weighs instead of ``cot``'s), the
+#: regularisation integrand. The epigraph's parts are empty for the other models.
+PARTS = (
+    "t_xdot",
+    "residual",
+    "equilibrium",
+    "epigraph",
+    "gap",
+    "criteria",
+    "cot_epigraph",
+    "regularisation",
+)
 
 
 @dataclass(frozen=True)
@@ -96,19 +109,22 @@ def point_kernel(
     ----------
     model, metabolic_model : the model and the ``cot`` metabolic model key.
     x_scale, u_scale : scales of the states (q, q̇, a, F̃_T) and controls (e, τ, q̈,
-        dF̃_T/dt) [SI].
+        dF̃_T/dt, and for an epigraph ``metabolic_model`` the muscles' slacks t) [SI].
     effort_scale : τ_max of each actuator [N·m] (its effort is τ/τ_max).
     n_track : length of the tracked vector (GRF in body weights, q, e).
     """
     lay = node_layout(model)
     na = lay.n_act
     n_x, n_u = len(x_scale), len(u_scale)
+    n_epi = lay.n_m if metabolics.is_epigraph(metabolic_model) else 0
     node = node_function(model, metabolic_model)
     z = ca.SX.sym("z", n_x + n_u)
     s = ca.SX.sym("s", 2)
     pk = ca.SX.sym("pk", 2 * n_track)
     x = lay.states(z[:n_x] * ca.DM(x_scale))
-    u = lay.controls(z[n_x:] * ca.DM(u_scale))
+    u_si = z[n_x:] * ca.DM(u_scale)
+    u = lay.controls(u_si)
+    slack = u_si[n_u - n_epi :]
     q, qdot, a = x["q"], x["qdot"], x["a"]
     e, tau, qddot = u["e"], u["tau_act"], u["qddot"]
     duration, speed = s[0], s[1]
@@ -121,13 +137,25 @@ def point_kernel(
     # so each point contributes its row times the normalisation of a one-point quadrature.
     values = criteria.criterion_values(rows, np.array([1.0]), duration, speed * duration)
     reg_row = ca.sumsqr(e) + ca.sumsqr(qddot / 100.0) + ca.sumsqr(effort)
+    if n_epi:
+        floors = out["metabolic_floors"]
+        epigraph = ca.vertcat(slack - floors[:n_epi], slack - floors[n_epi:]) / EPIGRAPH_SCALE_W
+        rows_t = criteria.integrands(
+            {**out, "metabolic": slack}, a, effort, tracked, pk[:n_track], pk[n_track:], model.mass
+        )
+        values_t = criteria.criterion_values(rows_t, np.array([1.0]), duration, speed * duration)
+        cot_epigraph = values_t["cot"]
+    else:
+        epigraph, cot_epigraph = ca.SX(0, 1), ca.SX(0, 1)
 
     parts = {
         "t_xdot": duration * ca.vertcat(qdot, qddot, out["adot"], u["dft"]) / ca.DM(x_scale),
         "residual": out["residual"] / ca.DM(residual_scale(model)),
         "equilibrium": out["equilibrium"],
+        "epigraph": epigraph,
         "gap": out["sphere_gap"],
         "criteria": ca.vertcat(*(values[k] for k in criteria.CRITERIA)),
+        "cot_epigraph": cot_epigraph,
         "regularisation": reg_row,
     }
     psi = ca.vertcat(*(parts[k] for k in PARTS))

@@ -60,6 +60,7 @@ from solver.config import (
 )
 from solver.constraints import Block, gait_constraints, mirror_matrices
 from solver.layout import Layout, control_names, state_names, tracked_names
+from solver.metabolics import is_epigraph
 from solver.model import Model, load_model, model_content_hash
 from solver.pointwise import PointKernel, point_kernel
 from solver.solving import (
@@ -108,8 +109,9 @@ class Guess:
     """Initial values of the NLP variables in SI units.
 
     ``states`` [n_x × n_points] = (q, q̇, a, F̃_T); ``controls`` [n_u × n_points] = (e, τ_act,
-    q̈, dF̃_T/dt); ``duration_s`` T; ``speed_m_s``. ``lam_x``/``lam_g`` are IPOPT multipliers of a
-    previous solve (warm start), in the scaled NLP's units.
+    q̈, dF̃_T/dt, and an epigraph ``cot``'s metabolic slacks t [W]); ``duration_s`` T;
+    ``speed_m_s``. ``lam_x``/``lam_g`` are IPOPT multipliers of a previous solve (warm
+    start), in the scaled NLP's units.
     """
 
     states: np.ndarray
@@ -182,19 +184,21 @@ class BuiltProblem:
     def control_names(self) -> tuple[str, ...]:
         return self.layout.control_names
 
-    def solver(self, strategy: str) -> ca.Function:
+    def solver(self, strategy: str, mu_init: float | None = None) -> ca.Function:
         """IPOPT on this NLP with one of :data:`STRATEGIES`: ``adaptive`` (adaptive μ, a
         cold start), ``monotone`` (monotone μ, the retry after a failure), ``warm`` (keeps
         the initial point and multipliers; adaptive μ from 1e-4), ``polish`` (``warm`` to
         ``polish_tolerance`` within ``polish_iterations``, from a converged solution).
+        ``mu_init``: monotone μ from this value instead, whatever the strategy (an
+        epigraph ``cot``'s solves, :data:`solver.solving.EPIGRAPH_MU_INIT`).
 
         The variants share the problem's derivative Functions (built once, small) and are
-        kept by strategy and :data:`IPOPT_FIELDS` for every configuration of this NLP
-        (the :data:`SOLVER_VARIANTS_KEPT` most recently used).
+        kept by strategy, ``mu_init`` and :data:`IPOPT_FIELDS` for every configuration of
+        this NLP (the :data:`SOLVER_VARIANTS_KEPT` most recently used).
         """
         if strategy not in STRATEGIES:
             raise ValueError(f"unknown solver strategy {strategy!r}; known: {STRATEGIES}")
-        key = (strategy, *(getattr(self.config, k) for k in IPOPT_FIELDS))
+        key = (strategy, mu_init, *(getattr(self.config, k) for k in IPOPT_FIELDS))
         found = self._solvers.pop(key, None)
         if found is None:
             opts: dict[str, Any] = {
@@ -229,6 +233,8 @@ class BuiltProblem:
                         "ipopt.mu_init": 1e-4,
                     }
                 )
+            if mu_init is not None:
+                opts.update({"ipopt.mu_strategy": "monotone", "ipopt.mu_init": float(mu_init)})
             opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
             # After the user's options: a polish is defined by its own tolerance, and
             # takes no more iterations than an attempt may.
@@ -306,8 +312,9 @@ def _kernel(
     they are compiled. Mesh-independent: built once per process and model."""
     model = load_model(model_path)
     nm, na = len(model.muscles), len(model.actuators)
-    xs, us = scales(model)
-    _, _, _, u_hi = variable_bounds(model)
+    epigraph = is_epigraph(metabolic_model)
+    xs, us = scales(model, epigraph)
+    _, _, _, u_hi = variable_bounds(model, epigraph)
     kernel = point_kernel(
         model, metabolic_model, xs, us, u_hi[nm : nm + na], len(tracked_names(model))
     )
@@ -328,17 +335,18 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     model_hash = model_content_hash(config.model_path)
     model = load_model(config.model_path)
     tr = Transcription(config.scheme, config.intervals, config.mesh_nodes)
+    epigraph = is_epigraph(config.metabolic_model)
     layout = Layout(
         state_names=state_names(model),
-        control_names=control_names(model),
+        control_names=control_names(model, epigraph),
         n_points=tr.n_points,
         free_speed=config.speed_mode == "free",
         criteria=criteria.CRITERIA,
         n_track=len(tracked_names(model)),
     )
     n, nm = tr.n_points, len(model.muscles)
-    x_lo, x_hi, u_lo, u_hi = variable_bounds(model)
-    xs, us = scales(model)
+    x_lo, x_hi, u_lo, u_hi = variable_bounds(model, epigraph)
+    xs, us = scales(model, epigraph)
     kernel, compiled_kernel, compiled = _kernel(config.model_path, config.metabolic_model)
 
     # --- the NLP in terms of w, p and ψ (SX) -------------------------------------
@@ -362,7 +370,15 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     # the same for any weights; the optimum is unchanged (the division is by a constant
     # of the parameters) and the reported objective is multiplied back.
     size = criteria.typical_size(p_w)
-    f = ca.dot(p_w, values) / size + reg
+    # An epigraph cot: the objective weighs cot with the slacks in place of the rates
+    # (the same value at an optimum where cot weighs, within the switches' smoothing); the
+    # reported cot stays the rates' (OpenSim's smoothed model).
+    weighed = values
+    if kernel.sizes["cot_epigraph"]:
+        k = criteria.CRITERIA.index("cot")
+        cot_t = ca.mtimes(part("cot_epigraph"), quad)
+        weighed = ca.vertcat(values[:k], cot_t, values[k + 1 :])
+    f = ca.dot(p_w, weighed) / size + reg
     outer = OuterNLP(w, p, psi, f, constraints.g, ca.vertcat(values, reg, size))
     functions = nlp_functions(outer, layout, compiled_kernel, kernel.psi)
 

@@ -37,6 +37,14 @@ INTERRUPTED_STATUS = "NonIpopt_Exception_Thrown"
 #: ``polish`` then takes a converged solution to ``ProblemConfig.polish_tolerance``.
 STRATEGIES = ("adaptive", "monotone", "warm", "polish")
 RETRY_STRATEGY = {"adaptive": "monotone", "warm": "monotone"}
+#: An epigraph ``cot`` that weighs adds an active inequality per muscle and point whose
+#: slack's share of the objective is tiny (∂f/∂t ≈ 3e-4 per W at 25 intervals), so that
+#: the barrier keeps each slack ≈ μ / (∂f/∂t) above its floor: at μ = 0.01 tens of W.
+#: Adaptive μ then stalls at such a μ (``cot`` alone at 25 intervals: no optimum in 2 ×
+#: 2 000 iterations), so its attempts run monotone μ from this small value instead (the
+#: retry from :data:`EPIGRAPH_RETRY_MU_INIT`).
+EPIGRAPH_MU_INIT = 1e-5
+EPIGRAPH_RETRY_MU_INIT = 1e-4
 
 
 class NonFiniteSolutionError(ArithmeticError):
@@ -98,12 +106,16 @@ def solve(
     }
     if warm:
         args.update(lam_x0=guess.lam_x, lam_g0=guess.lam_g)
+    epigraph = bool(problem.layout.epigraph_rows) and weights["cot"] > 0
+    if problem.layout.epigraph_rows and not epigraph:
+        args = _inert_epigraph(problem, args)
     first = "warm" if warm else "adaptive"
     strategies = [first] + ([RETRY_STRATEGY[first]] if problem.config.retry else [])
+    mu_inits = [EPIGRAPH_MU_INIT, EPIGRAPH_RETRY_MU_INIT] if epigraph else [None, None]
     attempts: list[Attempt] = []
-    for strategy in strategies:
+    for strategy, mu_init in zip(strategies, mu_inits, strict=False):
         result, stats = _attempt(
-            problem, strategy, args if strategy == "warm" else _cold(args), attempts
+            problem, strategy, args if strategy == "warm" else _cold(args), attempts, mu_init
         )
         if stats["success"]:
             break
@@ -122,7 +134,9 @@ def solve(
             "lam_x0": result["lam_x"],
             "lam_g0": result["lam_g"],
         }
-        polished, polished_stats = _attempt(problem, "polish", start, attempts)
+        polished, polished_stats = _attempt(
+            problem, "polish", start, attempts, EPIGRAPH_MU_INIT if epigraph else None
+        )
         # An unpolished solution has still converged (to ``tolerance``): kept when the
         # polish does not converge within its iterations.
         if polished_stats["success"]:
@@ -171,17 +185,21 @@ def solve(
 
 
 def _attempt(
-    problem: BuiltProblem, strategy: str, args: dict[str, Any], attempts: list[Attempt]
+    problem: BuiltProblem,
+    strategy: str,
+    args: dict[str, Any],
+    attempts: list[Attempt],
+    mu_init: float | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """One IPOPT run with ``strategy``: its result and statistics, its :class:`Attempt`
-    appended to ``attempts``.
+    """One IPOPT run with ``strategy`` (and ``mu_init``, see :meth:`BuiltProblem.solver`):
+    its result and statistics, its :class:`Attempt` appended to ``attempts``.
 
     Raises
     ------
     KeyboardInterrupt
         A Ctrl-C during the run.
     """
-    nlp_solver = problem.solver(strategy)
+    nlp_solver = problem.solver(strategy, mu_init)
     t0 = time.perf_counter()
     result = nlp_solver(**args)
     stats = nlp_solver.stats()
@@ -194,6 +212,22 @@ def _attempt(
     status, iterations = str(stats["return_status"]), int(stats["iter_count"])
     attempts.append(Attempt(strategy, status, iterations, time.perf_counter() - t0))
     return result, stats
+
+
+def _inert_epigraph(problem: BuiltProblem, args: dict[str, Any]) -> dict[str, Any]:
+    """Solver arguments for an epigraph ``cot`` that does not weigh: nothing would
+    determine its slacks, so they are fixed at 0 and their floor rows freed (bounds
+    −∞…∞): the NLP is the one without the epigraph, plus inert rows."""
+    layout = problem.layout
+    rows = np.array(layout.epigraph_rows)
+    k = np.arange(layout.n_points)[:, None]
+    slacks = (layout.controls.start + k * layout.n_u + rows).ravel()
+    lbx, ubx, x0 = (np.array(args[key], float) for key in ("lbx", "ubx", "x0"))
+    lbx[slacks] = ubx[slacks] = x0[slacks] = 0.0
+    block = next(b for b in problem.blocks if b.name == "epigraph")
+    lbg = np.array(args["lbg"], float)
+    lbg[block.start : block.start + block.size] = -np.inf
+    return {**args, "lbx": lbx, "ubx": ubx, "x0": x0, "lbg": lbg}
 
 
 def _cold(args: dict[str, Any]) -> dict[str, Any]:

@@ -17,6 +17,13 @@ the peak resident memory.
 
     python studies/benchmark_inner.py --mesh 50 --vectors 20 --cot-led 10 [--json FILE]
     python studies/benchmark_inner.py --vectors 0 --cot-led 8 --metabolic bhargava2004_huber
+    python studies/benchmark_inner.py --vectors 0 --cot-led 8 --metabolic bhargava2004_epigraph
+    python studies/benchmark_inner.py --mesh 25 --vectors 0 --cot-led 0 --epigraph
+
+``--epigraph`` is ``--metabolic bhargava2004_epigraph``: ``cot`` minimises a slack per
+muscle and point above the exact switches' floors (:data:`solver.metabolics.EPIGRAPH_MODELS`);
+each solve where ``cot`` weighs also records how far the slacks are from
+max(E, 0, m · 1 W/kg + Ẇ) and the ``cot`` of the slacks beside the reported (smoothed) one.
     python studies/benchmark_inner.py --only-moco --json FILE   # Moco's prediction, ~1 h
 
 A figure for a machine is a median over solves measured side by side in one run; compare
@@ -39,8 +46,9 @@ import numpy as np
 from provenance import git_commit, header, write_summary
 
 from solver import guess as guesses
+from solver.criteria import ACTUATOR_EFFICIENCY, SMOOTH_ABS, smooth_abs
 from solver.metabolics import METABOLIC_MODELS
-from solver.problem import ProblemConfig, get_problem, solve
+from solver.problem import BuiltProblem, ProblemConfig, evaluate_points, get_problem, solve
 from solver.solution import GaitSolution
 from tuner.inner import targets
 from tuner.normative import load_normative
@@ -64,6 +72,11 @@ class Run:
     wall_time_s: float
     objective: float
     walk: bool
+    cot: float
+    #: An epigraph ``cot`` that weighs: ``cot`` with the slacks in place of the rates, and
+    #: the largest |t − max(E, 0, m · 1 W/kg + Ẇ)| over muscles and points [W].
+    cot_slacks: float | None = None
+    slack_gap_w: float | None = None
 
 
 def cot_led_weights(rng: np.random.Generator, scale: dict[str, float]) -> dict[str, float]:
@@ -107,15 +120,45 @@ def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def record(label: str, start: str, s: GaitSolution, runs: list[Run]) -> None:
+def epigraph_check(problem: BuiltProblem, s: GaitSolution) -> tuple[float, float] | None:
+    """For an epigraph ``cot`` that weighs in ``s``: (``cot`` of the slacks [J/(kg·m)], the
+    largest |t − max(E, 0, m · 1 W/kg + Ẇ)| over muscles and points [W]); else ``None``."""
+    rows = problem.layout.epigraph_rows
+    if not rows or not s.weights.get("cot"):
+        return None
+    _, speed, x, u = problem.unpack(s.variables, s.cycle.speed_m_s)
+    out = evaluate_points(problem, x, u)
+    nm = len(problem.model.muscles)
+    floors = out["metabolic_floors"]
+    top = np.maximum(np.maximum(floors[:nm], floors[nm:]), 0.0)
+    slacks = u[rows]
+    actuators = smooth_abs(out["actuator_power"], SMOOTH_ABS["cot"]) / ACTUATOR_EFFICIENCY
+    rate = (slacks.sum(axis=0) + actuators.sum(axis=0)) / problem.model.mass
+    cot = float(rate @ problem.transcription.quadrature) / speed
+    return cot, float(np.max(np.abs(slacks - top)))
+
+
+def record(label: str, start: str, s: GaitSolution, runs: list[Run], problem: BuiltProblem) -> None:
+    check = epigraph_check(problem, s)
     runs.append(
         Run(
-            label, start, s.success, s.status, s.iterations, s.wall_time_s, s.objective, s.is_walk()
+            label,
+            start,
+            s.success,
+            s.status,
+            s.iterations,
+            s.wall_time_s,
+            s.objective,
+            s.is_walk(),
+            s.criteria["cot"],
+            *(check or (None, None)),
         )
     )
+    slack = "" if check is None else f"  cot(t) {check[0]:.5f}  |t - max| {check[1]:.1e} W"
     print(
         f"{label:<34} {start:<5} {s.status:<28} it {s.iterations:5d}  {s.wall_time_s:7.1f} s  "
-        f"RSS {peak_rss_mib():6.0f} MiB",
+        f"RSS {peak_rss_mib():6.0f} MiB  obj {s.objective:.6g}  cot {s.criteria['cot']:.5f}"
+        f"{slack}",
         flush=True,
     )
 
@@ -203,6 +246,11 @@ def main(argv: list[str] | None = None) -> int:
         help="cot's metabolic model (default: %(default)s)",
     )
     parser.add_argument(
+        "--epigraph",
+        action="store_true",
+        help="cot as an epigraph: --metabolic bhargava2004_epigraph",
+    )
+    parser.add_argument(
         "--ipopt",
         action="append",
         default=[],
@@ -210,6 +258,10 @@ def main(argv: list[str] | None = None) -> int:
         help="an IPOPT option over the defaults (repeatable), e.g. mu_strategy=monotone",
     )
     args = parser.parse_args(argv)
+    if args.epigraph:
+        if args.metabolic not in (parser.get_default("metabolic"), "bhargava2004_epigraph"):
+            parser.error("--epigraph is Bhargava's model: drop --metabolic")
+        args.metabolic = "bhargava2004_epigraph"
     try:
         ipopt = ipopt_options(args.ipopt)
     except ValueError as exc:
@@ -249,7 +301,7 @@ def main(argv: list[str] | None = None) -> int:
     for key in SINGLE:
         s = solve(problem, {key: 1.0}, default, SPEED, mean, weight)
         alone[key] = s
-        record(f"alone {key}", "cold", s, runs)
+        record(f"alone {key}", "cold", s, runs, problem)
     scale = {k: alone[k].criteria[k] for k in RANDOM_CRITERIA if k in alone}
     knee = alone["cot"].criteria["knee_ligament"]
     scale["knee_ligament"] = knee if knee > 0 else 1.0
@@ -259,10 +311,10 @@ def main(argv: list[str] | None = None) -> int:
 
     def cold_and_warm(label: str, w: dict[str, float]) -> None:
         cold = solve(problem, w, default, SPEED, mean, weight)
-        record(label, "cold", cold, runs)
+        record(label, "cold", cold, runs, problem)
         seed = guesses.closest_solution(pool, w)
         warm = solve(problem, w, guesses.from_solution(problem, seed), SPEED, mean, weight)
-        record(label, "warm", warm, runs)
+        record(label, "warm", warm, runs, problem)
         pool.extend(s for s in (cold, warm) if s.success)
 
     for i in range(args.vectors):
@@ -273,7 +325,7 @@ def main(argv: list[str] | None = None) -> int:
     table3 = {k: w / cot_walk[k] for k, w in TABLE3.items()}
     table3["knee_ligament"] = TABLE3_KNEE_LIGAMENT
     t3 = solve(problem, table3, default, SPEED, mean, weight)
-    record("table 3 / cot_walk", "cold", t3, runs)
+    record("table 3 / cot_walk", "cold", t3, runs, problem)
     led_rng = np.random.default_rng([args.seed, 1])
     for i in range(args.cot_led):
         cold_and_warm(f"cot-led {i:2d}", cot_led_weights(led_rng, cot_walk))
@@ -286,13 +338,25 @@ def main(argv: list[str] | None = None) -> int:
         "metabolic_model": args.metabolic,
         "ipopt_options": dict(ipopt),
         "single_criteria": {
-            k: {"success": s.success, "iterations": s.iterations, "wall_time_s": s.wall_time_s}
+            k: {
+                "success": s.success,
+                "iterations": s.iterations,
+                "wall_time_s": s.wall_time_s,
+                "objective": s.objective,
+                "cot": s.criteria["cot"],
+            }
             for k, s in alone.items()
         },
         "random_cold": summarise([r for r in runs if r.label.startswith("random")], "cold"),
         "random_warm": summarise([r for r in runs if r.label.startswith("random")], "warm"),
         "table3_cot_walk": next(
-            {"success": r.success, "iterations": r.iterations, "wall_time_s": r.wall_time_s}
+            {
+                "success": r.success,
+                "iterations": r.iterations,
+                "wall_time_s": r.wall_time_s,
+                "objective": r.objective,
+                "cot": r.cot,
+            }
             for r in runs
             if r.label.startswith("table 3")
         ),

@@ -70,8 +70,17 @@ def test_muscle_mass_from_specific_tension_and_density() -> None:
 
 
 def test_registry() -> None:
-    assert set(me.METABOLIC_MODELS) == {"bhargava2004", "bhargava2004_huber", "umberger2010"}
+    assert set(me.METABOLIC_MODELS) == {
+        "bhargava2004",
+        "bhargava2004_huber",
+        "bhargava2004_epigraph",
+        "umberger2010",
+    }
     assert me.metabolic_model("umberger2010") is me.umberger2010_rate
+    # The epigraph reports OpenSim's smoothed rate; only it has floors.
+    assert me.metabolic_model("bhargava2004_epigraph") is me.bhargava2004_rate
+    assert set(me.EPIGRAPH_MODELS) == {"bhargava2004_epigraph"}
+    assert me.is_epigraph("bhargava2004_epigraph") and not me.is_epigraph("bhargava2004")
     with pytest.raises(ValueError, match="bhargava2004"):
         me.metabolic_model("margaria1968")
 
@@ -230,6 +239,39 @@ def test_umberger_shortening_lengthening_and_work() -> None:
     # Descending limb: shortening heat scales with F_iso.
     desc = umberger(a, a, 1.3, -v)
     assert desc.shortening == pytest.approx(short.shortening * active_force_length(1.3), rel=1e-8)
+
+
+def test_epigraph_floors_are_the_exact_switches_maximum() -> None:
+    # max(E, 0, m + Ẇ) is the total with OpenSim's two switches on the total exact (here
+    # near-exact: steepness 1e9) and its velocity switch smoothed as OpenSim's.
+    e, a, norm_l, v = np.meshgrid(
+        np.linspace(0.0, 1.0, 6),
+        np.linspace(0.01, 1.0, 6),
+        np.linspace(0.5, 1.6, 12),
+        np.linspace(-0.4, 0.4, 21),
+        indexing="ij",
+    )
+    f_act, f_tot = forces(a, norm_l, v)
+    total, heat_floor = me.bhargava2004_epigraph_floors(
+        MUSCLE, e, a, norm_l * L_OPT, v, f_act, f_tot
+    )
+    top = np.maximum(np.maximum(total, heat_floor), 0.0)
+    sharp = me.bhargava2004_terms(
+        MUSCLE,
+        e,
+        a,
+        norm_l * L_OPT,
+        v,
+        f_act,
+        f_tot,
+        me.Bhargava2004Options(power_smoothing=1e9, heat_rate_smoothing=1e9),
+    ).total
+    assert np.max(np.abs(top - sharp)) < 1e-6
+    # The smoothed total stays within a few hundredths of a watt of it.
+    assert (
+        np.max(np.abs(top - me.bhargava2004_rate(MUSCLE, e, a, norm_l * L_OPT, v, f_act, f_tot)))
+        < 0.1
+    )
 
 
 def test_umberger_minimum_heat_rate() -> None:

@@ -9,6 +9,13 @@ Two models, under string keys in :data:`METABOLIC_MODELS`:
     ``Bhargava2004SmoothedMuscleMetabolics`` computes it with ``use_smoothing = true``
     (tanh) and every other property at its default (:class:`Bhargava2004Options`).
 
+``"bhargava2004_epigraph"``
+    The same model, rates and reports, but in the NLP ``cot`` minimises a slack per
+    muscle and point bounded below by 0 and by the two floors of
+    :func:`bhargava2004_epigraph_floors` (an epigraph of the exact switches' maximum,
+    :data:`EPIGRAPH_MODELS`): the concave curvature of the smoothed switches leaves the
+    objective.
+
 ``"umberger2010"``
     Umberger BR, Gerritsen KGM, Martin PE (2003). A model of human muscle energy
     expenditure. Comput Methods Biomech Biomed Engin 6(2):99–111, with the changes of

@@ -1,0 +1,132 @@
+"""The epigraph ``cot`` (``bhargava2004_epigraph``): its slacks, floors and rows exist only
+in its NLP, its derivatives are the whole NLP's, and a solve puts each slack on the
+maximum of its floors."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from solver import criteria
+from solver import guess as guesses
+from solver.bounds import EPIGRAPH_BOUNDS_W, EPIGRAPH_SCALE_W
+from solver.problem import BuiltProblem, ProblemConfig, _kernel, get_problem, solve
+from solver.solution import GaitSolution
+from solver.solving import evaluate_points
+
+EPIGRAPH = "bhargava2004_epigraph"
+SPEED = 1.2
+
+
+@pytest.fixture(scope="module")
+def problem() -> BuiltProblem:
+    return get_problem(ProblemConfig(intervals=10, metabolic_model=EPIGRAPH))
+
+
+def test_only_the_epigraph_has_slacks_floors_and_rows(problem: BuiltProblem) -> None:
+    plain = get_problem(ProblemConfig(intervals=10))
+    names = problem.model.muscle_names
+    nm = len(names)
+    assert problem.control_names[:-nm] == plain.control_names
+    assert problem.control_names[-nm:] == tuple(f"epi:{m}" for m in names)
+    assert problem.layout.epigraph_rows == list(range(plain.n_u, plain.n_u + nm))
+    assert plain.layout.epigraph_rows == []
+    assert tuple(problem.u_bounds[0][-nm:]) == (EPIGRAPH_BOUNDS_W[0],) * nm
+    assert tuple(problem.u_bounds[1][-nm:]) == (EPIGRAPH_BOUNDS_W[1],) * nm
+    assert tuple(problem.u_scale[-nm:]) == (EPIGRAPH_SCALE_W,) * nm
+    block = next(b for b in problem.blocks if b.name == "epigraph")
+    assert len(block.rows) == 2 * nm and block.points == problem.n_points
+    rows = slice(block.start, block.start + block.size)
+    assert np.all(problem.lbg[rows] == 0.0) and np.all(problem.ubg[rows] == np.inf)
+    # The other models' NLP has none of it: empty block, empty parts and node output.
+    assert next(b for b in plain.blocks if b.name == "epigraph").size == 0
+    kernel, _, _ = _kernel(None, "bhargava2004")
+    assert kernel.sizes["epigraph"] == 0 and kernel.sizes["cot_epigraph"] == 0
+    assert kernel.node.size1_out("metabolic_floors") == 0
+    assert problem.lbg.size == plain.lbg.size + block.size
+
+
+def test_assembled_derivatives_equal_whole_nlp_ad() -> None:
+    problem = get_problem(ProblemConfig(intervals=4, metabolic_model=EPIGRAPH))
+    x = ca.MX.sym("x", problem.lbx.size)
+    p = ca.MX.sym("p", problem.plain_nlp.size1_in(1))
+    f, g = problem.plain_nlp(x, p)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
+    lagrangian = lam_f * f + ca.dot(lam_g, g)
+    oracle = ca.Function(
+        "oracle",
+        [x, p, lam_f, lam_g],
+        [ca.gradient(f, x), ca.jacobian(g, x), ca.triu(ca.hessian(lagrangian, x)[0])],
+    )
+    rng = np.random.default_rng(3)
+    w0 = problem.pack(guesses.from_reference(problem, SPEED))
+    w0 = w0 * (1 + 0.05 * rng.standard_normal(w0.size))
+    weights = dict(
+        zip(criteria.CRITERIA, rng.uniform(0.1, 2.0, len(criteria.CRITERIA)), strict=True)
+    )
+    shape = (problem.n_track, problem.n_points)
+    pv = problem.parameters(weights, 1.3, rng.standard_normal(shape), rng.uniform(0, 1, shape))
+    lf, lg = 0.7, rng.standard_normal(g.numel())
+    d = problem.derivatives
+    ours = (
+        d["grad_f"](w0, pv)[1],
+        d["jac_g"](w0, pv)[1],
+        d["hess_lag"](w0, pv, lf, lg),
+    )
+    labels = ("gradient", "Jacobian", "Hessian")
+    for name, ref, got in zip(labels, oracle(w0, pv, lf, lg), ours, strict=True):
+        ref_a, got_a = ca.densify(ca.DM(ref)).full(), ca.densify(ca.DM(got)).full()
+        assert np.abs(ref_a - got_a).max() <= 1e-12 * max(1.0, np.abs(ref_a).max()), name
+
+
+def test_the_guess_starts_each_slack_above_its_floors(problem: BuiltProblem) -> None:
+    guess = guesses.from_reference(problem, SPEED)
+    rows = problem.layout.epigraph_rows
+    floors = evaluate_points(problem, guess.states, guess.controls)["metabolic_floors"]
+    nm = len(rows)
+    top = np.maximum(np.maximum(floors[:nm], floors[nm:]), 0.0)
+    np.testing.assert_allclose(guess.controls[rows], top + guesses.EPIGRAPH_GUESS_MARGIN_W)
+
+
+@pytest.fixture(scope="module")
+def cot(problem: BuiltProblem) -> GaitSolution:
+    return solve(problem, {"cot": 1.0}, guesses.from_reference(problem, SPEED), SPEED)
+
+
+def test_a_cot_solve_puts_each_slack_on_its_floors_maximum(
+    problem: BuiltProblem, cot: GaitSolution
+) -> None:
+    assert cot.success, cot.diagnosis()
+    _, _, x, u = problem.unpack(cot.variables, SPEED)
+    rows = problem.layout.epigraph_rows
+    nm = len(rows)
+    out = evaluate_points(problem, x, u)
+    floors = out["metabolic_floors"]
+    top = np.maximum(np.maximum(floors[:nm], floors[nm:]), 0.0)
+    assert np.abs(u[rows] - top).max() < 0.02  # W
+    # The smoothed rates the solution reports differ from the maximum by the switches'
+    # smoothing only: a fraction of a percent of the cot.
+    actuators = criteria.smooth_abs(out["actuator_power"], criteria.SMOOTH_ABS["cot"])
+    rate = (u[rows].sum(axis=0) + actuators.sum(axis=0) / criteria.ACTUATOR_EFFICIENCY) / (
+        problem.model.mass
+    )
+    cot_slacks = float(rate @ problem.transcription.quadrature) / SPEED
+    assert cot.criteria["cot"] == pytest.approx(cot_slacks, rel=5e-3)
+
+
+def test_without_cot_the_slacks_rest_at_zero_and_a_warm_start_raises_them(
+    problem: BuiltProblem, cot: GaitSolution
+) -> None:
+    other = solve(problem, {"muscle_activity": 1.0}, guesses.from_reference(problem, SPEED), SPEED)
+    assert other.success, other.diagnosis()
+    _, _, _, u = problem.unpack(other.variables, SPEED)
+    rows = problem.layout.epigraph_rows
+    assert np.all(u[rows] == 0.0)
+    warm = guesses.from_solution(problem, other)
+    assert warm.lam_x is not None
+    floors = evaluate_points(problem, warm.states, warm.controls)["metabolic_floors"]
+    assert np.all(warm.controls[rows] > floors[: len(rows)])
+    again = solve(problem, {"cot": 1.0}, warm, SPEED)
+    assert again.success, again.diagnosis()
+    assert again.criteria["cot"] == pytest.approx(cot.criteria["cot"], rel=0.05)

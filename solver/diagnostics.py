@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from solver.layout import DURATION, SPEED
+from solver.layout import DURATION, EPIGRAPH_PREFIX, SPEED
 from solver.solution import Violation
 
 if TYPE_CHECKING:
@@ -19,9 +19,12 @@ if TYPE_CHECKING:
 PINNED_TOLERANCE = 1e-4
 
 
-def violations(problem: BuiltProblem, g: np.ndarray, top: int = 8) -> tuple[Violation, ...]:
-    """The largest constraint violations, by block, row label and point."""
-    over = np.maximum(problem.lbg - g, g - problem.ubg)
+def violations(
+    problem: BuiltProblem, g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray, top: int = 8
+) -> tuple[Violation, ...]:
+    """The largest violations of the constraints' bounds of a solve (``lbg``, ``ubg``: an
+    inert epigraph's rows are free), by block, row label and point."""
+    over = np.maximum(lbg - g, g - ubg)
     order = np.argsort(over)[::-1][:top]
     out = []
     for i in order:
@@ -39,7 +42,8 @@ def at_bounds(problem: BuiltProblem, w: np.ndarray) -> tuple[str, ...]:
     which bound, its value in SI units and at how many of the mesh points.
 
     Activations and excitations at their lower bound are a muscle at rest, not a sign
-    that the bound shapes the optimum: they are not reported.
+    that the bound shapes the optimum, and a metabolic slack at 0 is the floor of the
+    total rate (or an inert epigraph's, fixed there): they are not reported.
     """
     layout = problem.layout
     free = problem.ubx - problem.lbx > 1e-9
@@ -52,7 +56,7 @@ def at_bounds(problem: BuiltProblem, w: np.ndarray) -> tuple[str, ...]:
     ):
         for i in np.flatnonzero(free & near):
             name = names[i].split("@")[0]
-            if side == "lower" and name.startswith(("a:", "e:")):
+            if side == "lower" and name.startswith(("a:", "e:", EPIGRAPH_PREFIX)):
                 continue
             counts.setdefault((name, side), []).append(float(bound[i] * scale[i]))
     return tuple(

@@ -37,6 +37,18 @@ INTERRUPTED_STATUS = "NonIpopt_Exception_Thrown"
 #: ``polish`` then takes a converged solution to ``ProblemConfig.polish_tolerance``.
 STRATEGIES = ("adaptive", "monotone", "warm", "polish")
 RETRY_STRATEGY = {"adaptive": "monotone", "warm": "monotone"}
+#: An epigraph ``cot`` that weighs adds two active inequalities per muscle and point, each
+#: slack's share of the objective tiny (∂f/∂t ≈ 3e-4 per W at 25 intervals), so that the
+#: barrier holds each slack ≈ μ / (∂f/∂t) above its floor and the objective ≈ μ per row
+#: above its optimum. Adaptive μ stalls at a large μ there (``cot`` alone at 25 intervals:
+#: no optimum in 2 × 2 000 iterations), so each attempt runs monotone μ from a small
+#: value, by strategy (the retry's smaller: one cot-led vector at 50 intervals ends in a
+#: restoration failure from 1e-5 and converges from 1e-6; the polish's at the μ a
+#: converged attempt ends at), and converges only when complementarity is below
+#: :data:`EPIGRAPH_COMPLEMENTARITY`: at IPOPT's default 1e-4 a 12-interval solve stopped
+#: 47 % above its optimum, at 1e-9 within 3e-4 (see :meth:`BuiltProblem.solver`).
+EPIGRAPH_MU_INIT = {"adaptive": 1e-5, "warm": 1e-5, "monotone": 1e-6, "polish": 1e-9}
+EPIGRAPH_COMPLEMENTARITY = 1e-9
 
 
 class NonFiniteSolutionError(ArithmeticError):
@@ -99,12 +111,15 @@ def solve(
     }
     if warm:
         args.update(lam_x0=guess.lam_x, lam_g0=guess.lam_g)
+    epigraph = bool(problem.layout.epigraph_rows) and weights["cot"] > 0
+    if problem.layout.epigraph_rows and not epigraph:
+        args = _inert_epigraph(problem, args)
     first = "warm" if warm else "adaptive"
     strategies = [first] + ([RETRY_STRATEGY[first]] if problem.config.retry else [])
     attempts: list[Attempt] = []
     for strategy in strategies:
         result, stats = _attempt(
-            problem, strategy, args if strategy == "warm" else _cold(args), attempts
+            problem, strategy, args if strategy == "warm" else _cold(args), attempts, epigraph
         )
         if stats["success"]:
             break
@@ -124,7 +139,7 @@ def solve(
             "lam_x0": result["lam_x"],
             "lam_g0": result["lam_g"],
         }
-        polished, polished_stats = _attempt(problem, "polish", start, attempts)
+        polished, polished_stats = _attempt(problem, "polish", start, attempts, epigraph)
         # An unpolished solution has still converged (to ``tolerance``): kept when the
         # polish does not converge within its iterations.
         if polished_stats["success"]:
@@ -162,7 +177,7 @@ def solve(
         variables=w,
         lam_x=np.asarray(result["lam_x"]).ravel(),
         lam_g=np.asarray(result["lam_g"]).ravel(),
-        violations=() if success else violations(problem, g),
+        violations=() if success else violations(problem, g, args["lbg"], args["ubg"]),
         at_bounds=at_bounds(problem, w),
         primal_infeasibility=_last(stats, "inf_pr"),
         dual_infeasibility=_last(stats, "inf_du"),
@@ -173,17 +188,22 @@ def solve(
 
 
 def _attempt(
-    problem: BuiltProblem, strategy: str, args: dict[str, Any], attempts: list[Attempt]
+    problem: BuiltProblem,
+    strategy: str,
+    args: dict[str, Any],
+    attempts: list[Attempt],
+    epigraph: bool = False,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """One IPOPT run with ``strategy``: its result and statistics, its :class:`Attempt`
-    appended to ``attempts``.
+    """One IPOPT run with ``strategy`` (for an epigraph ``cot`` that weighs with
+    ``epigraph``, see :meth:`BuiltProblem.solver`):
+    its result and statistics, its :class:`Attempt` appended to ``attempts``.
 
     Raises
     ------
     KeyboardInterrupt
         A Ctrl-C during the run.
     """
-    nlp_solver = problem.solver(strategy)
+    nlp_solver = problem.solver(strategy, epigraph)
     t0 = time.perf_counter()
     result = nlp_solver(**args)
     stats = nlp_solver.stats()
@@ -196,6 +216,19 @@ def _attempt(
     status, iterations = str(stats["return_status"]), int(stats["iter_count"])
     attempts.append(Attempt(strategy, status, iterations, time.perf_counter() - t0))
     return result, stats
+
+
+def _inert_epigraph(problem: BuiltProblem, args: dict[str, Any]) -> dict[str, Any]:
+    """Solver arguments for an epigraph ``cot`` that does not weigh: nothing would
+    determine its slacks, so they are fixed at 0 and their floor rows freed (bounds
+    −∞…∞): the NLP is the one without the epigraph, plus inert rows."""
+    slacks = problem.layout.epigraph_indices()
+    lbx, ubx, x0 = (np.array(args[key], float) for key in ("lbx", "ubx", "x0"))
+    lbx[slacks] = ubx[slacks] = x0[slacks] = 0.0
+    block = next(b for b in problem.blocks if b.name == "epigraph")
+    lbg = np.array(args["lbg"], float)
+    lbg[block.start : block.start + block.size] = -np.inf
+    return {**args, "lbx": lbx, "ubx": ubx, "x0": x0, "lbg": lbg}
 
 
 def _cold(args: dict[str, Any]) -> dict[str, Any]:

@@ -59,7 +59,7 @@ def test_opensim_inverse_dynamics_of_the_exports_gives_the_joint_moments(
     model = problem.model
     _, _, x, u = problem.unpack(solution.variables, SPEED)
     lay = node_layout(model)
-    qddot = _full_cycle(problem, u[lay.n_m + lay.n_act :])
+    qddot = _full_cycle(problem, lay.controls(u)["qddot"])
     residual = _full_cycle(problem, evaluate_points(problem, x, u)["residual"])
     states = export_states(model, solution, tmp_path / "states.sto")
     grf = export_grf(model, solution, tmp_path / "grf.mot")

@@ -84,7 +84,7 @@ def test_terms_sum_to_the_objective(cold: GaitSolution) -> None:
 
 def test_periodicity_and_symmetry(problem: BuiltProblem, cold: GaitSolution) -> None:
     duration, speed, x, u = problem.unpack(cold.variables, SPEED)
-    px, pu = mirror_matrices(problem.model)
+    px, pu = mirror_matrices(problem.model, bool(problem.layout.epigraph_rows))
     shift = np.zeros(problem.n_x)
     shift[problem.model.coordinate_index("pelvis_tx")] = speed * duration
     np.testing.assert_allclose(x[:, -1], px @ x[:, 0] + shift, atol=1e-6)
@@ -398,7 +398,13 @@ def test_warm_start_carries_over_ipopt_settings_not_meshes(cold: GaitSolution) -
     looser = get_problem(ProblemConfig(intervals=MESH, tolerance=1e-3, retry=False))
     same = guesses.from_solution(looser, cold)
     assert same.lam_x is not None and same.lam_g is not None
-    np.testing.assert_allclose(looser.pack(same), cold.variables, rtol=1e-14, atol=1e-14)
+    # cot did not weigh, so its epigraph slacks rested at 0: only they start again.
+    slacks = np.zeros(cold.variables.size, bool)
+    slacks[looser.layout.epigraph_indices()] = True
+    assert slacks.sum() == len(looser.layout.epigraph_rows) * looser.n_points
+    packed = looser.pack(same)
+    np.testing.assert_allclose(packed[~slacks], cold.variables[~slacks], rtol=1e-14, atol=1e-14)
+    assert np.all(cold.variables[slacks] == 0.0) and np.all(packed[slacks] > 0.0)
     # Another mesh: resampled, no multipliers.
     finer = get_problem(ProblemConfig(intervals=MESH + 2))
     other = guesses.from_solution(finer, cold)
@@ -490,11 +496,20 @@ def test_locked_lumbar_model_walks_from_the_reference() -> None:
 def test_a_converged_solve_is_polished_to_its_optimum() -> None:
     """At IPOPT's tol 1e-4 this solve stops with its objective well above the optimum it
     is heading for (the objective is flat there); the polish (warm, to 1e-6) brings it to
-    within 1e-4 of that optimum, which a 1e-9 re-solve from the polished point locates."""
+    within 1e-4 of that optimum, which a 1e-9 re-solve from the polished point locates.
+    With the smoothed cot (an epigraph's complementarity tolerance stops its solves at
+    their optimum already: ``tests/test_epigraph.py``)."""
     mesh, speed = 12, 1.26
-    loose = get_problem(ProblemConfig(intervals=mesh, polish_tolerance=None))
-    polishing = get_problem(ProblemConfig(intervals=mesh))
-    tight = get_problem(ProblemConfig(intervals=mesh, tolerance=1e-9, polish_tolerance=None))
+    smoothed = "bhargava2004"
+    loose = get_problem(
+        ProblemConfig(intervals=mesh, metabolic_model=smoothed, polish_tolerance=None)
+    )
+    polishing = get_problem(ProblemConfig(intervals=mesh, metabolic_model=smoothed))
+    tight = get_problem(
+        ProblemConfig(
+            intervals=mesh, metabolic_model=smoothed, tolerance=1e-9, polish_tolerance=None
+        )
+    )
     start = guesses.from_reference(loose, speed)
     cot = solve(polishing, {"cot": 1.0}, start, speed)
     hand = {"cot": 1.0, "muscle_activity": 0.162, "head_stability": 0.134, "impact": 1.086}
@@ -518,14 +533,18 @@ def test_a_converged_solve_is_polished_to_its_optimum() -> None:
     # Without a polish tolerance below tol, nothing is polished.
     assert [a.strategy for a in stopped.attempts] == ["adaptive"]
     # A polish that does not converge within its iterations leaves the converged point.
-    short = get_problem(ProblemConfig(intervals=mesh, polish_iterations=1))
+    short = get_problem(
+        ProblemConfig(intervals=mesh, metabolic_model=smoothed, polish_iterations=1)
+    )
     kept = solve(short, weights, start, speed)
     assert [a.strategy for a in kept.attempts] == ["adaptive", "polish"]
     assert kept.success and kept.status == kept.attempts[0].status == stopped.status
     assert kept.attempts[1].status == "Maximum_Iterations_Exceeded"
     assert objective(kept) == pytest.approx(objective(stopped), rel=1e-12)
     # A solve with a wall-time limit is not polished.
-    timed = get_problem(ProblemConfig(intervals=mesh, max_wall_time_s=600.0))
+    timed = get_problem(
+        ProblemConfig(intervals=mesh, metabolic_model=smoothed, max_wall_time_s=600.0)
+    )
     assert [a.strategy for a in solve(timed, weights, start, speed).attempts] == ["adaptive"]
     with pytest.raises(ValueError, match="polish_tolerance"):
         ProblemConfig(polish_tolerance=0.0)
@@ -534,7 +553,9 @@ def test_a_converged_solve_is_polished_to_its_optimum() -> None:
     warm_start = guesses.from_solution(polishing, cot)
     warm = solve(polishing, weights, warm_start, speed)
     assert [a.strategy for a in warm.attempts] == ["warm", "polish"]
-    direct_problem = get_problem(ProblemConfig(intervals=mesh, warm_to_polish=True))
+    direct_problem = get_problem(
+        ProblemConfig(intervals=mesh, metabolic_model=smoothed, warm_to_polish=True)
+    )
     direct = solve(direct_problem, weights, warm_start, speed)
     assert direct.success and [a.strategy for a in direct.attempts] == ["warm"]
     its_optimum = solve(tight, weights, guesses.from_solution(tight, direct), speed)

@@ -67,7 +67,7 @@ class ProblemConfig:
     scheme: str = "trapezoidal"
     mesh_nodes: tuple[float, ...] | None = None
     speed_mode: str = "imposed"
-    metabolic_model: str = "bhargava2004_epigraph"
+    metabolic_model: str = "bhargava2004"
     model_path: str | None = None
     tolerance: float = OPTIMALITY_TOLERANCE
     polish_tolerance: float | None = POLISH_TOLERANCE

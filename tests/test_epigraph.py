@@ -25,10 +25,6 @@ def problem() -> BuiltProblem:
     return get_problem(ProblemConfig(intervals=10, metabolic_model=EPIGRAPH))
 
 
-def test_the_epigraph_is_the_default() -> None:
-    assert ProblemConfig().metabolic_model == EPIGRAPH
-
-
 def test_only_the_epigraph_has_slacks_floors_and_rows(problem: BuiltProblem) -> None:
     plain = get_problem(ProblemConfig(intervals=10, metabolic_model=PLAIN))
     names_m = problem.model.muscle_names

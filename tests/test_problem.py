@@ -398,13 +398,7 @@ def test_warm_start_carries_over_ipopt_settings_not_meshes(cold: GaitSolution) -
     looser = get_problem(ProblemConfig(intervals=MESH, tolerance=1e-3, retry=False))
     same = guesses.from_solution(looser, cold)
     assert same.lam_x is not None and same.lam_g is not None
-    # cot did not weigh, so its epigraph slacks rested at 0: only they start again.
-    slacks = np.zeros(cold.variables.size, bool)
-    slacks[looser.layout.epigraph_indices()] = True
-    assert slacks.sum() == len(looser.layout.epigraph_rows) * looser.n_points
-    packed = looser.pack(same)
-    np.testing.assert_allclose(packed[~slacks], cold.variables[~slacks], rtol=1e-14, atol=1e-14)
-    assert np.all(cold.variables[slacks] == 0.0) and np.all(packed[slacks] > 0.0)
+    np.testing.assert_allclose(looser.pack(same), cold.variables, rtol=1e-14, atol=1e-14)
     # Another mesh: resampled, no multipliers.
     finer = get_problem(ProblemConfig(intervals=MESH + 2))
     other = guesses.from_solution(finer, cold)

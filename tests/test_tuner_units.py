@@ -416,3 +416,14 @@ def test_a_study_budget_sets_how_warm_starts_end() -> None:
         warm = _budget_config(context, warm=True, wall_time_left_s=None)
         assert warm.warm_to_polish is expected
         assert warm.max_iterations == definition.budget.warm_iterations and not warm.retry
+
+
+def test_a_study_chooses_cots_formulation() -> None:
+    epigraph = load_definition(STUDIES / "realism_search_gait2d_epigraph.yaml")
+    assert build_context(epigraph, {}).config.metabolic_model == "bhargava2004_epigraph"
+    plain = load_definition(STUDIES / "realism_search_gait2d.yaml")
+    assert build_context(plain, {}).config.metabolic_model == "bhargava2004"
+    with pytest.raises(DefinitionError, match="metabolic_model"):
+        parse_definition(
+            {"name": "x", "criteria": ["cot"], "metabolic_model": "umberger"}, "a study"
+        )

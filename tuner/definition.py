@@ -147,6 +147,10 @@ class ProblemDefinition(BaseModel):
     speed: float | Literal["free"] | None = None
     mesh: int = Field(default=50, ge=MESH_LIMITS[0], le=MESH_LIMITS[1])
     scheme: Literal["trapezoidal", "hermite_simpson"] = "trapezoidal"
+    # cot's formulation (solver.metabolics): OpenSim's smoothed switches, or their exact
+    # maximum as an epigraph, far fewer iterations where cot leads
+    # (studies/results/benchmark_inner_epigraph*.json).
+    metabolic_model: Literal["bhargava2004", "bhargava2004_epigraph"] = "bhargava2004"
     budget: Budget = Field(default_factory=Budget)
 
     @field_validator("normative", "tracking_normative")

@@ -188,6 +188,7 @@ def build_context(definition: StudyDefinition, scales: Mapping[str, float]) -> S
         intervals=definition.mesh,
         scheme=definition.scheme,
         speed_mode=mode,
+        metabolic_model=definition.metabolic_model,
         model_path=model_path(definition.model),
     )
     return StudyContext(definition, normative, tracking, speed, config, dict(scales))

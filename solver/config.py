@@ -52,8 +52,9 @@ class ProblemConfig:
         a value not below ``tolerance``) for no polish. A solve with ``max_wall_time_s``
         is not polished.
     warm_to_polish : a warm start (one with multipliers) solves straight to
-        ``polish_tolerance`` and is not polished after; ``False``: it solves to
-        ``tolerance`` and is polished as a cold start is.
+        ``polish_tolerance`` and is not polished after, where a solve is polished at all
+        (``polish_tolerance`` below ``tolerance``, no ``max_wall_time_s``); ``False``: it
+        solves to ``tolerance`` and is polished as a cold start is.
     constraint_tolerance : IPOPT ``constr_viol_tol``, the largest (scaled) constraint
         violation of a solution; smaller ones are not reported as a failure's cause.
     max_iterations : IPOPT ``max_iter`` (per attempt).

@@ -26,9 +26,10 @@ import numpy as np
 from solver import muscles, paths, skeleton
 from solver.bounds import TENDON_FORCE_BOUNDS
 from solver.criteria import CRITERIA, typical_size, validate_weights
-from solver.problem import NLP_FIELDS, BuiltProblem, Guess, config_dict, evaluate_points
+from solver.problem import NLP_FIELDS, BuiltProblem, Guess, config_dict
 from solver.sides import mirror_name, side_of
 from solver.solution import GaitSolution
+from solver.solving import epigraph_floor
 
 #: Penetration [m] of the lowest sphere in the guess: about the static depth in stance.
 GUESS_PENETRATION_M = 0.004
@@ -149,9 +150,7 @@ def _with_slacks(problem: BuiltProblem, states: np.ndarray, controls: np.ndarray
     :data:`EPIGRAPH_GUESS_MARGIN_W`, so that the guess is strictly inside the epigraph."""
     if not problem.layout.epigraph_rows:
         return controls
-    floors = evaluate_points(problem, states, controls)["metabolic_floors"]
-    nm = len(problem.model.muscles)
-    top = np.maximum(np.maximum(floors[:nm], floors[nm:]), 0.0)
+    top = epigraph_floor(problem, states, controls)
     return np.vstack([controls, top + EPIGRAPH_GUESS_MARGIN_W])
 
 
@@ -208,10 +207,12 @@ def from_solution(problem: BuiltProblem, solution: GaitSolution) -> Guess:
     duration, speed, x, u = resample_solution(problem, solution)
     if _same_problem(problem, solution):
         rows = problem.layout.epigraph_rows
-        if rows and not solution.weights.get("cot", 0.0):
-            # Its metabolic slacks were fixed at 0 (``cot`` did not weigh): put them
-            # above their floors again.
-            u = _with_slacks(problem, x, np.delete(u, rows, axis=0))
+        if rows:
+            # Slacks fixed at 0 (cot did not weigh) start above their floors again, and
+            # slacks that floated far above them (cot barely weighed) start near them.
+            u = u.copy()
+            top = epigraph_floor(problem, x, u) + EPIGRAPH_GUESS_MARGIN_W
+            u[rows] = top if not solution.weights.get("cot", 0.0) else np.minimum(u[rows], top)
         return Guess(x, u, duration, speed, solution.lam_x, solution.lam_g)
     return Guess(x, u, duration, speed)
 

@@ -186,6 +186,13 @@ class BuiltProblem:
     def control_names(self) -> tuple[str, ...]:
         return self.layout.control_names
 
+    @property
+    def warm_goes_to_polish(self) -> bool:
+        """Whether a warm start solves straight to ``polish_tolerance`` (``warm_to_polish``,
+        where there is a polish: not under a wall-time limit)."""
+        c = self.config
+        return c.warm_to_polish and c.polishing and c.max_wall_time_s is None
+
     def solver(self, strategy: str, epigraph: bool = False) -> ca.Function:
         """IPOPT on this NLP with one of :data:`STRATEGIES`: ``adaptive`` (adaptive μ, a
         cold start), ``monotone`` (monotone μ, the retry after a failure), ``warm`` (keeps
@@ -255,7 +262,7 @@ class BuiltProblem:
                 opts["ipopt.max_iter"] = min(
                     self.config.polish_iterations, self.config.max_iterations
                 )
-            if strategy == "warm" and self.config.warm_to_polish and self.config.polishing:
+            if strategy == "warm" and self.warm_goes_to_polish:
                 opts["ipopt.tol"] = self.config.polish_tolerance
             try:
                 found = ca.nlpsol("gait", "ipopt", self.nlp, opts)

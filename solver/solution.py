@@ -418,7 +418,9 @@ class GaitSolution:
         of the last attempt.
     iterations : IPOPT iterations, all attempts.
     wall_time_s : wall time of the solve [s], all attempts (not counting the build).
-    objective : Σ wᵢ Jᵢ + regularisation at the solution.
+    objective : Σ wᵢ Jᵢ + regularisation at the solution, what IPOPT minimised; with an
+        epigraph ``cot`` its ``cot`` is the slacks' (within the switches' smoothing of
+        ``criteria["cot"]`` where cot weighs enough to hold them on their floors).
     criteria : every criterion's unweighted value, by key (see :mod:`solver.criteria`).
     weights : the weights of the solve, by key.
     regularisation : the fixed regularisation term.

@@ -38,15 +38,13 @@ INTERRUPTED_STATUS = "NonIpopt_Exception_Thrown"
 STRATEGIES = ("adaptive", "monotone", "warm", "polish")
 RETRY_STRATEGY = {"adaptive": "monotone", "warm": "monotone"}
 #: An epigraph ``cot`` that weighs adds two active inequalities per muscle and point, each
-#: slack's share of the objective tiny (∂f/∂t ≈ 3e-4 per W at 25 intervals), so that the
-#: barrier holds each slack ≈ μ / (∂f/∂t) above its floor and the objective ≈ μ per row
-#: above its optimum. Adaptive μ stalls at a large μ there (``cot`` alone at 25 intervals:
-#: no optimum in 2 × 2 000 iterations), so each attempt runs monotone μ from a small
-#: value, by strategy (the retry's smaller: one cot-led vector at 50 intervals ends in a
-#: restoration failure from 1e-5 and converges from 1e-6; the polish's at the μ a
-#: converged attempt ends at), and converges only when complementarity is below
-#: :data:`EPIGRAPH_COMPLEMENTARITY`: at IPOPT's default 1e-4 a 12-interval solve stopped
-#: 47 % above its optimum, at 1e-9 within 3e-4 (see :meth:`BuiltProblem.solver`).
+#: slack's share of the objective tiny, so that the barrier holds each slack about μ / λ
+#: above its floors and the objective about μ per row above its optimum. Adaptive μ
+#: stalls at a large μ there, so each attempt runs monotone μ from a small value, by
+#: strategy (the polish's near the μ a converged attempt ends at), and converges only
+#: once complementarity is below :data:`EPIGRAPH_COMPLEMENTARITY`, or it stops far above
+#: its optimum (README, "Measured"; ``tests/test_epigraph.py``). No rule tried is robust:
+#: the counts are chaotic in μ's start and the speed.
 EPIGRAPH_MU_INIT = {"adaptive": 1e-5, "warm": 1e-5, "monotone": 1e-6, "polish": 1e-9}
 EPIGRAPH_COMPLEMENTARITY = 1e-9
 
@@ -126,7 +124,7 @@ def solve(
     accepted = attempts[-1]
     config = problem.config
     # Under a wall-time limit the attempts already had all of it: no polish.
-    polished_already = accepted.strategy == "warm" and config.warm_to_polish
+    polished_already = accepted.strategy == "warm" and problem.warm_goes_to_polish
     if (
         stats["success"]
         and config.polishing
@@ -226,9 +224,18 @@ def _inert_epigraph(problem: BuiltProblem, args: dict[str, Any]) -> dict[str, An
     lbx, ubx, x0 = (np.array(args[key], float) for key in ("lbx", "ubx", "x0"))
     lbx[slacks] = ubx[slacks] = x0[slacks] = 0.0
     block = next(b for b in problem.blocks if b.name == "epigraph")
+    rows = slice(block.start, block.start + block.size)
     lbg = np.array(args["lbg"], float)
-    lbg[block.start : block.start + block.size] = -np.inf
-    return {**args, "lbx": lbx, "ubx": ubx, "x0": x0, "lbg": lbg}
+    lbg[rows] = -np.inf
+    inert = {**args, "lbx": lbx, "ubx": ubx, "x0": x0, "lbg": lbg}
+    # A warm start from a solve where cot weighed: free rows and fixed slacks carry no
+    # multipliers.
+    if "lam_g0" in args:
+        lam_g, lam_x = np.array(args["lam_g0"], float), np.array(args["lam_x0"], float)
+        lam_g[rows] = 0.0
+        lam_x[slacks] = 0.0
+        inert.update(lam_g0=lam_g, lam_x0=lam_x)
+    return inert
 
 
 def _cold(args: dict[str, Any]) -> dict[str, Any]:
@@ -254,6 +261,15 @@ def evaluate_points(
     )
     out = mapped(**sizes.states(states), **sizes.controls(controls))
     return {k: np.asarray(v) for k, v in out.items()}
+
+
+def epigraph_floor(problem: BuiltProblem, states: np.ndarray, controls: np.ndarray) -> np.ndarray:
+    """The largest of each muscle's epigraph floors, max(E, 0, m · 1 W/kg + Ẇ) [W], at
+    every point of a trajectory [n_m × n] (what a slack equals at an optimum where cot
+    weighs; :func:`solver.metabolics.bhargava2004_epigraph_floors`)."""
+    floors = evaluate_points(problem, states, controls)["metabolic_floors"]
+    nm = len(problem.model.muscles)
+    return np.asarray(np.maximum(np.maximum(floors[:nm], floors[nm:]), 0.0), float)
 
 
 def full_cycle(

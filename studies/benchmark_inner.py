@@ -51,6 +51,7 @@ from solver.criteria import ACTUATOR_EFFICIENCY, SMOOTH_ABS, smooth_abs
 from solver.metabolics import METABOLIC_MODELS
 from solver.problem import BuiltProblem, ProblemConfig, evaluate_points, get_problem, solve
 from solver.solution import GaitSolution
+from solver.solving import epigraph_floor
 from tuner.inner import targets
 from tuner.normative import load_normative
 
@@ -129,9 +130,7 @@ def epigraph_check(problem: BuiltProblem, s: GaitSolution) -> tuple[float, float
         return None
     _, speed, x, u = problem.unpack(s.variables, s.cycle.speed_m_s)
     out = evaluate_points(problem, x, u)
-    nm = len(problem.model.muscles)
-    floors = out["metabolic_floors"]
-    top = np.maximum(np.maximum(floors[:nm], floors[nm:]), 0.0)
+    top = epigraph_floor(problem, x, u)
     slacks = u[rows]
     actuators = smooth_abs(out["actuator_power"], SMOOTH_ABS["cot"]) / ACTUATOR_EFFICIENCY
     rate = (slacks.sum(axis=0) + actuators.sum(axis=0)) / problem.model.mass

@@ -4,7 +4,8 @@
 #   gaittune tune studies/realism_search_gait2d_warm_direct.yaml --workers 2 \
 #       --storage sqlite:///out/warm_direct.db
 #   gaittune report --storage sqlite:///out/warm_direct.db --study gait2d-search-warm-direct --out DIR
-# Compare its report's solve statistics with studies/results/realism_search_gait2d_polished/.
+# Compare its report's solve statistics with studies/results/realism_search_gait2d_warm_polished/
+# (studies/realism_search_gait2d.yaml run at the same commit).
 name: gait2d-search-warm-direct
 criteria: [cot, muscle_activity, head_stability, impact, knee_ligament]
 model: gait2d

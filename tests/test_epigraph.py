@@ -13,7 +13,7 @@ from solver import guess as guesses
 from solver.bounds import EPIGRAPH_BOUNDS_W, EPIGRAPH_SCALE_W
 from solver.problem import BuiltProblem, ProblemConfig, _kernel, get_problem, solve
 from solver.solution import GaitSolution
-from solver.solving import evaluate_points
+from solver.solving import epigraph_floor, evaluate_points
 
 EPIGRAPH = "bhargava2004_epigraph"
 PLAIN = "bhargava2004"
@@ -90,8 +90,10 @@ def test_the_guess_starts_each_slack_above_its_floors(problem: BuiltProblem) -> 
     rows = problem.layout.epigraph_rows
     floors = evaluate_points(problem, guess.states, guess.controls)["metabolic_floors"]
     nm = len(rows)
+    # By hand: the largest of the two floors and 0.
     top = np.maximum(np.maximum(floors[:nm], floors[nm:]), 0.0)
     np.testing.assert_allclose(guess.controls[rows], top + guesses.EPIGRAPH_GUESS_MARGIN_W)
+    np.testing.assert_array_equal(top, epigraph_floor(problem, guess.states, guess.controls))
 
 
 @pytest.fixture(scope="module")
@@ -105,11 +107,8 @@ def test_a_cot_solve_puts_each_slack_on_its_floors_maximum(
     assert cot.success, cot.diagnosis()
     _, _, x, u = problem.unpack(cot.variables, SPEED)
     rows = problem.layout.epigraph_rows
-    nm = len(rows)
     out = evaluate_points(problem, x, u)
-    floors = out["metabolic_floors"]
-    top = np.maximum(np.maximum(floors[:nm], floors[nm:]), 0.0)
-    assert np.abs(u[rows] - top).max() < 0.02  # W
+    assert np.abs(u[rows] - epigraph_floor(problem, x, u)).max() < 0.02  # W
     # The smoothed rates the solution reports differ from the maximum by the switches'
     # smoothing only: a fraction of a percent of the cot.
     actuators = criteria.smooth_abs(out["actuator_power"], criteria.SMOOTH_ABS["cot"])
@@ -130,8 +129,8 @@ def test_without_cot_the_slacks_rest_at_zero_and_a_warm_start_raises_them(
     assert np.all(u[rows] == 0.0)
     warm = guesses.from_solution(problem, other)
     assert warm.lam_x is not None
-    floors = evaluate_points(problem, warm.states, warm.controls)["metabolic_floors"]
-    assert np.all(warm.controls[rows] > floors[: len(rows)])
+    top = epigraph_floor(problem, warm.states, warm.controls)
+    np.testing.assert_allclose(warm.controls[rows], top + guesses.EPIGRAPH_GUESS_MARGIN_W)
     again = solve(problem, {"cot": 1.0}, warm, SPEED)
     assert again.success, again.diagnosis()
     assert again.criteria["cot"] == pytest.approx(cot.criteria["cot"], rel=0.05)
@@ -160,3 +159,31 @@ def test_a_solve_stops_at_its_optimum_complementarity_and_all() -> None:
     assert stopped.success and optimum.success
     assert [a.strategy for a in stopped.attempts] == ["adaptive"]
     assert abs(stopped.objective / optimum.objective - 1) < 1e-5
+
+
+def test_a_solve_without_cot_warm_from_one_with_it_drops_the_slacks_multipliers(
+    problem: BuiltProblem, cot: GaitSolution
+) -> None:
+    """Its epigraph rows are freed and its slacks fixed: IPOPT gets no multipliers for
+    them (a free row with one is dual infeasible from the start)."""
+    from solver.solving import _inert_epigraph
+
+    warm = guesses.from_solution(problem, cot)
+    args = {
+        "x0": problem.pack(warm),
+        "lbx": problem.lbx,
+        "ubx": problem.ubx,
+        "lbg": problem.lbg,
+        "ubg": problem.ubg,
+        "lam_x0": warm.lam_x,
+        "lam_g0": warm.lam_g,
+    }
+    inert = _inert_epigraph(problem, args)
+    block = next(b for b in problem.blocks if b.name == "epigraph")
+    rows = slice(block.start, block.start + block.size)
+    slacks = problem.layout.epigraph_indices()
+    assert np.any(args["lam_g0"][rows] != 0.0)
+    assert np.all(inert["lam_g0"][rows] == 0.0) and np.all(inert["lam_x0"][slacks] == 0.0)
+    assert np.all(inert["lbg"][rows] == -np.inf) and np.all(inert["ubx"][slacks] == 0.0)
+    solved = solve(problem, {"muscle_activity": 1.0}, warm, SPEED)
+    assert solved.success, solved.diagnosis()

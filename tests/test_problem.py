@@ -552,6 +552,10 @@ def test_a_converged_solve_is_polished_to_its_optimum() -> None:
     )
     direct = solve(direct_problem, weights, warm_start, speed)
     assert direct.success and [a.strategy for a in direct.attempts] == ["warm"]
+    # Where nothing is polished (a wall-time limit, no polish tolerance), nor is it.
+    for off in ({"max_wall_time_s": 600.0}, {"polish_tolerance": None}):
+        config = ProblemConfig(intervals=mesh, metabolic_model=smoothed, warm_to_polish=True, **off)
+        assert not get_problem(config).warm_goes_to_polish
     its_optimum = solve(tight, weights, guesses.from_solution(tight, direct), speed)
     assert its_optimum.success
     assert abs(objective(direct) / objective(its_optimum) - 1) < 1e-4

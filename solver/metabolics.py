@@ -444,7 +444,7 @@ def bhargava2004_epigraph_floors(
     OpenSim's tanh blend. An epigraph slack t ≥ 0 with t ≥ E and t ≥ m + Ẇ, minimised,
     is this maximum (``"bhargava2004_epigraph"``, :data:`EPIGRAPH_MODELS`); the smoothed
     total differs from it by the two switches' smoothing only.
-    
+
     Parameters
     ----------
     muscle, excitation, activation, fiber_length, fiber_velocity, active_fiber_force,

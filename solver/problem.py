@@ -250,6 +250,11 @@ class BuiltProblem:
                         "ipopt.mu_strategy": "monotone",
                         "ipopt.mu_init": EPIGRAPH_MU_INIT[strategy],
                         "ipopt.compl_inf_tol": EPIGRAPH_COMPLEMENTARITY,
+                        # A cold start's bound multipliers at μ over their slack, not 1:
+                        # the slacks' gradients are far below 1, and multipliers of 1
+                        # make the first steps restore a dual feasibility that is not
+                        # there to restore.
+                        "ipopt.bound_mult_init_method": "mu-based",
                     }
                 )
             opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})

@@ -41,7 +41,8 @@ RETRY_STRATEGY = {"adaptive": "monotone", "warm": "monotone"}
 #: slack's share of the objective tiny, so that the barrier holds each slack about μ / λ
 #: above its floors and the objective about μ per row above its optimum. Adaptive μ
 #: stalls at a large μ there, so each attempt runs monotone μ from a small value, by
-#: strategy (the polish's near the μ a converged attempt ends at), and converges only
+#: strategy (the polish's near the μ a converged attempt ends at), with the bound
+#: multipliers of a cold start at μ over their slack, and converges only
 #: once complementarity is below :data:`EPIGRAPH_COMPLEMENTARITY`, or it stops far above
 #: its optimum (README, "Measured"; ``tests/test_epigraph.py``). No rule tried is robust:
 #: the counts are chaotic in μ's start and the speed.

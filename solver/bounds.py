@@ -27,7 +27,7 @@ TENDON_FORCE_RATE_MAX = 100.0
 TENDON_FORCE_RATE_SCALE = 10.0
 #: A muscle's metabolic slack t [W] (an epigraph ``cot``): at least 0 (the total rate's
 #: floor); the upper bound, far above any muscle's rate in walking, keeps it finite; its
-#: scale is a muscle's typical rate in walking (≈ 150 W over 18 muscles).
+#: scale is of the order of a muscle's rate in walking.
 EPIGRAPH_BOUNDS_W = (0.0, 1e4)
 EPIGRAPH_SCALE_W = 10.0
 

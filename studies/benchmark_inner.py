@@ -313,8 +313,12 @@ def main(argv: list[str] | None = None) -> int:
     pool = [s for s in alone.values() if s.success]
 
     # The same NLP with the other warm strategy (no rebuild), for side-by-side warm solves.
-    other = get_problem(
-        dataclasses.replace(problem.config, warm_to_polish=not problem.config.warm_to_polish)
+    other = (
+        get_problem(
+            dataclasses.replace(problem.config, warm_to_polish=not problem.config.warm_to_polish)
+        )
+        if args.both_warm
+        else problem
     )
 
     def cold_and_warm(label: str, w: dict[str, float]) -> None:

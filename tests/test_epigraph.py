@@ -7,6 +7,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from test_pointwise import whole_nlp_ad_and_ours
 
 from solver import criteria
 from solver import guess as guesses
@@ -54,33 +55,9 @@ def test_only_the_epigraph_has_slacks_floors_and_rows(problem: BuiltProblem) -> 
 
 def test_assembled_derivatives_equal_whole_nlp_ad() -> None:
     problem = get_problem(ProblemConfig(intervals=4, metabolic_model=EPIGRAPH))
-    x = ca.MX.sym("x", problem.lbx.size)
-    p = ca.MX.sym("p", problem.plain_nlp.size1_in(1))
-    f, g = problem.plain_nlp(x, p)
-    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
-    lagrangian = lam_f * f + ca.dot(lam_g, g)
-    oracle = ca.Function(
-        "oracle",
-        [x, p, lam_f, lam_g],
-        [ca.gradient(f, x), ca.jacobian(g, x), ca.triu(ca.hessian(lagrangian, x)[0])],
-    )
-    rng = np.random.default_rng(3)
-    w0 = problem.pack(guesses.from_reference(problem, SPEED))
-    w0 = w0 * (1 + 0.05 * rng.standard_normal(w0.size))
-    weights = dict(
-        zip(criteria.CRITERIA, rng.uniform(0.1, 2.0, len(criteria.CRITERIA)), strict=True)
-    )
-    shape = (problem.n_track, problem.n_points)
-    pv = problem.parameters(weights, 1.3, rng.standard_normal(shape), rng.uniform(0, 1, shape))
-    lf, lg = 0.7, rng.standard_normal(g.numel())
-    d = problem.derivatives
-    ours = (
-        d["grad_f"](w0, pv)[1],
-        d["jac_g"](w0, pv)[1],
-        d["hess_lag"](w0, pv, lf, lg),
-    )
+    refs, ours, _, _ = whole_nlp_ad_and_ours(problem, 3)
     labels = ("gradient", "Jacobian", "Hessian")
-    for name, ref, got in zip(labels, oracle(w0, pv, lf, lg), ours, strict=True):
+    for name, ref, got in zip(labels, refs, ours, strict=True):
         ref_a, got_a = ca.densify(ca.DM(ref)).full(), ca.densify(ca.DM(got)).full()
         assert np.abs(ref_a - got_a).max() <= 1e-12 * max(1.0, np.abs(ref_a).max()), name
 
@@ -138,7 +115,7 @@ def test_without_cot_the_slacks_rest_at_zero_and_a_warm_start_raises_them(
 
 def test_a_solve_stops_at_its_optimum_complementarity_and_all() -> None:
     """At IPOPT's tol 1e-4 and its default complementarity tolerance, this solve stopped
-    with every slack μ/λ above its floors, 0.7 % above its optimum (47 % for a combination);
+    with every slack μ/λ above its floors, well above its optimum;
     :data:`solver.solving.EPIGRAPH_COMPLEMENTARITY` holds it within 1e-5 of the optimum a
     1e-9 re-solve from it locates."""
     mesh, speed = 12, 1.26

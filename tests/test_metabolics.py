@@ -241,16 +241,22 @@ def test_umberger_shortening_lengthening_and_work() -> None:
     assert desc.shortening == pytest.approx(short.shortening * active_force_length(1.3), rel=1e-8)
 
 
+def _state_grid(n_e: int, n_a: int, n_l: int, n_v: int) -> list[np.ndarray]:
+    """Excitation 0…1, activation 0.01…1, normalised fibre length 0.5…1.6 and fibre
+    velocity −0.4…0.4 m/s, every combination."""
+    return np.meshgrid(
+        np.linspace(0.0, 1.0, n_e),
+        np.linspace(0.01, 1.0, n_a),
+        np.linspace(0.5, 1.6, n_l),
+        np.linspace(-0.4, 0.4, n_v),
+        indexing="ij",
+    )
+
+
 def test_epigraph_floors_are_the_exact_switches_maximum() -> None:
     # max(E, 0, m + Ẇ) is the total with OpenSim's two switches on the total exact (here
     # near-exact: steepness 1e9) and its velocity switch smoothed as OpenSim's.
-    e, a, norm_l, v = np.meshgrid(
-        np.linspace(0.0, 1.0, 6),
-        np.linspace(0.01, 1.0, 6),
-        np.linspace(0.5, 1.6, 12),
-        np.linspace(-0.4, 0.4, 21),
-        indexing="ij",
-    )
+    e, a, norm_l, v = _state_grid(6, 6, 12, 21)
     f_act, f_tot = forces(a, norm_l, v)
     total, heat_floor = me.bhargava2004_epigraph_floors(
         MUSCLE, e, a, norm_l * L_OPT, v, f_act, f_tot
@@ -283,13 +289,7 @@ def test_umberger_minimum_heat_rate() -> None:
 
 @pytest.mark.parametrize("key", sorted(me.METABOLIC_MODELS))
 def test_finite_over_a_grid_and_never_negative(key: str) -> None:
-    e, a, norm_l, v = np.meshgrid(
-        np.linspace(0.0, 1.0, 11),
-        np.linspace(0.01, 1.0, 11),
-        np.linspace(0.5, 1.6, 23),
-        np.linspace(-0.4, 0.4, 41),
-        indexing="ij",
-    )
+    e, a, norm_l, v = _state_grid(11, 11, 23, 41)
     f_act, f_tot = forces(a, norm_l, v)
     rate = me.METABOLIC_MODELS[key](MUSCLE, e, a, norm_l * L_OPT, v, f_act, f_tot)
     assert np.all(np.isfinite(rate))

@@ -10,14 +10,15 @@ import pytest
 from solver import criteria
 from solver import guess as guesses
 from solver.assembly import assembly
-from solver.problem import ProblemConfig, _kernel, get_problem
+from solver.problem import BuiltProblem, ProblemConfig, _kernel, get_problem
 
 
-@pytest.mark.parametrize("scheme", ["trapezoidal", "hermite_simpson"])
-@pytest.mark.parametrize("speed_mode", ["imposed", "free"])
-def test_assembled_derivatives_equal_whole_nlp_ad(scheme: str, speed_mode: str) -> None:
-    problem = get_problem(ProblemConfig(intervals=4, scheme=scheme, speed_mode=speed_mode))
-    assert problem.compiled, "a C compiler is expected on the test machines"
+def whole_nlp_ad_and_ours(
+    problem: BuiltProblem, seed: int
+) -> tuple[tuple[ca.DM, ...], tuple[ca.DM, ...], np.ndarray, np.ndarray]:
+    """At a seeded point near the reference walk, with seeded weights, targets and
+    multipliers: (gradient, Jacobian, Hessian) by CasADi's AD of the whole NLP (the
+    oracle), the same assembled from the point kernel, and the point and parameters."""
     x = ca.MX.sym("x", problem.lbx.size)
     p = ca.MX.sym("p", problem.plain_nlp.size1_in(1))
     f, g = problem.plain_nlp(x, p)
@@ -28,7 +29,7 @@ def test_assembled_derivatives_equal_whole_nlp_ad(scheme: str, speed_mode: str) 
         [x, p, lam_f, lam_g],
         [ca.gradient(f, x), ca.jacobian(g, x), ca.triu(ca.hessian(lagrangian, x)[0])],
     )
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     w0 = problem.pack(guesses.from_reference(problem, 1.2))
     w0 = w0 * (1 + 0.05 * rng.standard_normal(w0.size))
     weights = dict(
@@ -37,14 +38,22 @@ def test_assembled_derivatives_equal_whole_nlp_ad(scheme: str, speed_mode: str) 
     shape = (problem.n_track, problem.n_points)
     pv = problem.parameters(weights, 1.3, rng.standard_normal(shape), rng.uniform(0, 1, shape))
     lf, lg = 0.7, rng.standard_normal(g.numel())
-
-    grad, jac, hess = (ca.DM(v) for v in oracle(w0, pv, lf, lg))
+    refs = tuple(ca.DM(v) for v in oracle(w0, pv, lf, lg))
     d = problem.derivatives
     ours = (
         ca.DM(d["grad_f"](w0, pv)[1]),
         ca.DM(d["jac_g"](w0, pv)[1]),
         ca.DM(d["hess_lag"](w0, pv, lf, lg)),
     )
+    return refs, ours, w0, pv
+
+
+@pytest.mark.parametrize("scheme", ["trapezoidal", "hermite_simpson"])
+@pytest.mark.parametrize("speed_mode", ["imposed", "free"])
+def test_assembled_derivatives_equal_whole_nlp_ad(scheme: str, speed_mode: str) -> None:
+    problem = get_problem(ProblemConfig(intervals=4, scheme=scheme, speed_mode=speed_mode))
+    assert problem.compiled, "a C compiler is expected on the test machines"
+    (grad, jac, hess), ours, w0, pv = whole_nlp_ad_and_ours(problem, 0)
     for name, ref, got in zip(
         ("gradient", "Jacobian", "Hessian"), (grad, jac, hess), ours, strict=True
     ):

@@ -29,7 +29,7 @@ from solver.criteria import CRITERIA, typical_size, validate_weights
 from solver.problem import NLP_FIELDS, BuiltProblem, Guess, config_dict
 from solver.sides import mirror_name, side_of
 from solver.solution import GaitSolution
-from solver.solving import epigraph_floor
+from solver.solving import epigraph_constraints, epigraph_floor
 
 #: Penetration [m] of the lowest sphere in the guess: about the static depth in stance.
 GUESS_PENETRATION_M = 0.004
@@ -194,8 +194,9 @@ def from_solution(problem: BuiltProblem, solution: GaitSolution) -> Guess:
     """A guess from a previous solution.
 
     Solved by the same configuration: its variables and IPOPT multipliers as they are
-    (a warm start). Otherwise: its half cycle resampled to this problem's points, without
-    multipliers.
+    (a warm start; where an epigraph ``cot`` did not weigh, its slacks start above their
+    floors, and their multipliers at 0). Otherwise: its half cycle resampled to this
+    problem's points, without multipliers.
 
     Raises
     ------
@@ -207,13 +208,21 @@ def from_solution(problem: BuiltProblem, solution: GaitSolution) -> Guess:
     duration, speed, x, u = resample_solution(problem, solution)
     if _same_problem(problem, solution):
         rows = problem.layout.epigraph_rows
+        lam_x, lam_g = solution.lam_x, solution.lam_g
         if rows:
             # Slacks fixed at 0 (cot did not weigh) start above their floors again, and
             # slacks that floated far above them (cot barely weighed) start near them.
             u = u.copy()
             top = epigraph_floor(problem, x, u) + EPIGRAPH_GUESS_MARGIN_W
-            u[rows] = top if not solution.weights.get("cot", 0.0) else np.minimum(u[rows], top)
-        return Guess(x, u, duration, speed, solution.lam_x, solution.lam_g)
+            inert = not solution.weights.get("cot", 0.0)
+            u[rows] = top if inert else np.minimum(u[rows], top)
+            if inert and lam_x is not None and lam_g is not None:
+                # Multipliers of fixed slacks and freed rows say nothing of an epigraph
+                # that weighs (solver.solving.solve then starts such a solve cold).
+                lam_x, lam_g = lam_x.copy(), lam_g.copy()
+                lam_x[problem.layout.epigraph_indices()] = 0.0
+                lam_g[epigraph_constraints(problem)] = 0.0
+        return Guess(x, u, duration, speed, lam_x, lam_g)
     return Guess(x, u, duration, speed)
 
 

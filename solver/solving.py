@@ -44,9 +44,12 @@ RETRY_STRATEGY = {"adaptive": "monotone", "warm": "monotone"}
 #: strategy (the polish's near the μ a converged attempt ends at), with the bound
 #: multipliers of a cold start at μ over their slack, and converges only
 #: once complementarity is below :data:`EPIGRAPH_COMPLEMENTARITY`, or it stops far above
-#: its optimum (README, "Measured"; ``tests/test_epigraph.py``). No rule tried is robust:
-#: the counts are chaotic in μ's start and the speed.
-EPIGRAPH_MU_INIT = {"adaptive": 1e-5, "warm": 1e-5, "monotone": 1e-6, "polish": 1e-9}
+#: its optimum (README, "Measured"; ``tests/test_epigraph.py``). A warm start's source
+#: ended near μ = 1e-10 with every slack that close to its floor: from 1e-5 the barrier
+#: first pushes them all back and the solve wanders, from 1e-9 the active floors cannot
+#: change; 1e-7 between them (``studies/epigraph_warm.py``). No rule tried is robust: the
+#: counts are chaotic in μ's start and the speed.
+EPIGRAPH_MU_INIT = {"adaptive": 1e-5, "warm": 1e-7, "monotone": 1e-6, "polish": 1e-9}
 EPIGRAPH_COMPLEMENTARITY = 1e-9
 
 
@@ -90,7 +93,8 @@ def solve(
     problem : a built problem (:func:`get_problem`).
     weights : criterion weights by key (missing keys weigh 0).
     guess : initial point; with multipliers (``lam_x``/``lam_g``) the warm-start solver
-        is used.
+        is used (not where an epigraph ``cot`` weighs and the slacks have none: a cold
+        start from the point).
     speed_m_s : imposed speed [m/s] (the guess's speed seeds a free-speed problem).
     target_mean, target_weight : tracking targets [n_track × n_points]
         (see :func:`tracked_names`).
@@ -108,9 +112,14 @@ def solve(
         "lbg": problem.lbg,
         "ubg": problem.ubg,
     }
+    epigraph = bool(problem.layout.epigraph_rows) and weights["cot"] > 0
+    if warm and epigraph and not _epigraph_multipliers(problem, guess):
+        # From a solve where cot did not weigh, its slacks carry no multipliers, which a
+        # warm start's small first μ needs: such a start goes cold from its gait (from
+        # 1e-7 it took four times the iterations, in tests/test_epigraph.py).
+        warm = False
     if warm:
         args.update(lam_x0=guess.lam_x, lam_g0=guess.lam_g)
-    epigraph = bool(problem.layout.epigraph_rows) and weights["cot"] > 0
     if problem.layout.epigraph_rows and not epigraph:
         args = _inert_epigraph(problem, args)
     first = "warm" if warm else "adaptive"
@@ -224,8 +233,7 @@ def _inert_epigraph(problem: BuiltProblem, args: dict[str, Any]) -> dict[str, An
     slacks = problem.layout.epigraph_indices()
     lbx, ubx, x0 = (np.array(args[key], float) for key in ("lbx", "ubx", "x0"))
     lbx[slacks] = ubx[slacks] = x0[slacks] = 0.0
-    block = next(b for b in problem.blocks if b.name == "epigraph")
-    rows = slice(block.start, block.start + block.size)
+    rows = epigraph_constraints(problem)
     lbg = np.array(args["lbg"], float)
     lbg[rows] = -np.inf
     inert = {**args, "lbx": lbx, "ubx": ubx, "x0": x0, "lbg": lbg}
@@ -237,6 +245,20 @@ def _inert_epigraph(problem: BuiltProblem, args: dict[str, Any]) -> dict[str, An
         lam_x[slacks] = 0.0
         inert.update(lam_g0=lam_g, lam_x0=lam_x)
     return inert
+
+
+def epigraph_constraints(problem: BuiltProblem) -> slice:
+    """Where an epigraph ``cot``'s floor rows sit in g (empty without an epigraph)."""
+    block = next((b for b in problem.blocks if b.name == "epigraph"), None)
+    return slice(0, 0) if block is None else slice(block.start, block.start + block.size)
+
+
+def _epigraph_multipliers(problem: BuiltProblem, guess: Guess) -> bool:
+    """Whether a warm start's slacks carry multipliers (any of their bounds' or rows')."""
+    assert guess.lam_x is not None and guess.lam_g is not None
+    slacks = problem.layout.epigraph_indices()
+    rows = epigraph_constraints(problem)
+    return bool(np.any(guess.lam_x[slacks]) or np.any(guess.lam_g[rows]))
 
 
 def _cold(args: dict[str, Any]) -> dict[str, Any]:

@@ -1,24 +1,25 @@
 """Benchmark of the inner solver: convergence, wall time and iterations, memory.
 
-On one process: every single criterion alone (``knee_ligament`` excepted, as in the
-paper), then seeded random weight vectors, each weight log-uniform over 1e-2…1e2 times
-the inverse of its criterion's value when optimised alone (the tuner's search box),
-solved cold (default guess) and warm (with its IPOPT multipliers, from the solved gait
-that scores best under the new weights — of the single criteria and the vectors solved
-so far —, as the tuner will). Then the region where gaits agree with normative data:
-Veerkamp et al.'s (2021, J Biomech) Table 3 combination (impact 1.0, head_stability 1.5,
-cot 5.0, muscle_activity 0.10, each divided by its value in the ``cot``-alone walk;
-knee_ligament 0.25 absolute), cold, and seeded ``cot``-led vectors normalised as Table 3
-is (by each criterion's value in the ``cot``-alone walk): ``cot`` takes a share uniform
-over 0.5…1 of the normalised total and the other criteria split the rest in proportion to
-log-uniform draws over 1e-2…1e2; solved cold and warm as the random ones. Prints
-convergence rate, median and max wall time and iterations of each set, cold and warm, and
-the peak resident memory.
+On one process, at 1.2 m/s (``--speed``): every single criterion alone
+(``knee_ligament`` excepted, as in the paper), then seeded random weight vectors, each
+weight log-uniform over 1e-2…1e2 times the inverse of its criterion's value when
+optimised alone (the tuner's search box), solved cold (default guess) and warm (with its
+IPOPT multipliers, from the solved gait that scores best under the new weights — of the
+single criteria and the vectors solved so far —, as the tuner will). Then the region
+where gaits agree with normative data: Veerkamp et al.'s (2021, J Biomech) Table 3
+combination (impact 1.0, head_stability 1.5, cot 5.0, muscle_activity 0.10, each divided
+by its value in the ``cot``-alone walk; knee_ligament 0.25 absolute), cold, and seeded
+``cot``-led vectors normalised as Table 3 is (by each criterion's value in the
+``cot``-alone walk): ``cot`` takes a share uniform over 0.5…1 of the normalised total
+and the other criteria split the rest in proportion to log-uniform draws over 1e-2…1e2;
+solved cold and warm as the random ones. Prints convergence rate, median and max wall
+time and iterations of each set, cold and warm, and the peak resident memory.
 
     python studies/benchmark_inner.py --mesh 50 --vectors 20 --cot-led 10 [--json FILE]
     python studies/benchmark_inner.py --vectors 0 --cot-led 8 --metabolic bhargava2004_huber
     python studies/benchmark_inner.py --vectors 10 --cot-led 8 --both-warm   # warm strategies
     python studies/benchmark_inner.py --vectors 0 --cot-led 8 --metabolic bhargava2004
+    python studies/benchmark_inner.py --vectors 0 --cot-led 8 --speed 1.26   # the tuner's speed
     python studies/benchmark_inner.py --only-moco --json FILE   # Moco's prediction, ~1 h
 
 With an epigraph ``cot`` (:data:`solver.metabolics.EPIGRAPH_MODELS`: a slack per muscle
@@ -47,6 +48,7 @@ import numpy as np
 from provenance import git_commit, header, write_summary
 
 from solver import guess as guesses
+from solver.bounds import check_speed
 from solver.criteria import ACTUATOR_EFFICIENCY, SMOOTH_ABS, smooth_abs
 from solver.metabolics import METABOLIC_MODELS
 from solver.problem import BuiltProblem, ProblemConfig, evaluate_points, get_problem, solve
@@ -232,6 +234,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--vectors", type=int, default=20)
     parser.add_argument("--cot-led", type=int, default=10, help="cot-led weight vectors")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=SPEED,
+        help="imposed speed [m/s] (default %(default)s; the normative set's is 1.26)",
+    )
     parser.add_argument("--json", default=None, help="write the runs and summary to this file")
     parser.add_argument(
         "--moco",
@@ -276,6 +284,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.json:
             write_summary(Path(args.json), result)
         return 0
+    try:
+        speed = check_speed(args.speed)
+    except ValueError as exc:
+        parser.error(f"--speed: {exc}")
     normative = load_normative()
     t0 = time.perf_counter()
     problem = get_problem(
@@ -297,12 +309,12 @@ def main(argv: list[str] | None = None) -> int:
         flush=True,
     )
     mean, weight = targets(problem, normative)
-    default = guesses.from_reference(problem, SPEED)
+    default = guesses.from_reference(problem, speed)
     runs: list[Run] = []
 
     alone: dict[str, GaitSolution] = {}
     for key in SINGLE:
-        s = solve(problem, {key: 1.0}, default, SPEED, mean, weight)
+        s = solve(problem, {key: 1.0}, default, speed, mean, weight)
         alone[key] = s
         record(f"alone {key}", "cold", s, runs, problem)
     scale = {k: alone[k].criteria[k] for k in RANDOM_CRITERIA if k in alone}
@@ -322,14 +334,14 @@ def main(argv: list[str] | None = None) -> int:
     )
 
     def cold_and_warm(label: str, w: dict[str, float]) -> None:
-        cold = solve(problem, w, default, SPEED, mean, weight)
+        cold = solve(problem, w, default, speed, mean, weight)
         record(label, "cold", cold, runs, problem)
         seed = guesses.closest_solution(pool, w)
         start = guesses.from_solution(problem, seed)
-        warm = solve(problem, w, start, SPEED, mean, weight)
+        warm = solve(problem, w, start, speed, mean, weight)
         record(label, "warm", warm, runs, problem)
         if args.both_warm:
-            record(label, "warm*", solve(other, w, start, SPEED, mean, weight), runs, other)
+            record(label, "warm*", solve(other, w, start, speed, mean, weight), runs, other)
         # Only the default strategy's solves seed later ones: the sequence stays the same.
         pool.extend(s for s in (cold, warm) if s.success)
 
@@ -340,7 +352,7 @@ def main(argv: list[str] | None = None) -> int:
     cot_walk = {k: alone["cot"].criteria[k] for k in RANDOM_CRITERIA}
     table3 = {k: w / cot_walk[k] for k, w in TABLE3.items()}
     table3["knee_ligament"] = TABLE3_KNEE_LIGAMENT
-    t3 = solve(problem, table3, default, SPEED, mean, weight)
+    t3 = solve(problem, table3, default, speed, mean, weight)
     record("table 3 / cot_walk", "cold", t3, runs, problem)
     led_rng = np.random.default_rng([args.seed, 1])
     for i in range(args.cot_led):
@@ -350,6 +362,7 @@ def main(argv: list[str] | None = None) -> int:
     summary = {
         **header(commit),
         "mesh": args.mesh,
+        "speed_m_s": speed,
         "scheme": args.scheme,
         "metabolic_model": args.metabolic,
         "ipopt_options": dict(ipopt),

@@ -14,7 +14,7 @@ from solver import guess as guesses
 from solver.bounds import EPIGRAPH_BOUNDS_W, EPIGRAPH_SCALE_W
 from solver.problem import BuiltProblem, ProblemConfig, _kernel, get_problem, solve
 from solver.solution import GaitSolution
-from solver.solving import epigraph_floor, evaluate_points
+from solver.solving import epigraph_constraints, epigraph_floor, evaluate_points
 
 EPIGRAPH = "bhargava2004_epigraph"
 PLAIN = "bhargava2004"
@@ -105,12 +105,20 @@ def test_without_cot_the_slacks_rest_at_zero_and_a_warm_start_raises_them(
     rows = problem.layout.epigraph_rows
     assert np.all(u[rows] == 0.0)
     warm = guesses.from_solution(problem, other)
-    assert warm.lam_x is not None
+    assert warm.lam_x is not None and warm.lam_g is not None
     top = epigraph_floor(problem, warm.states, warm.controls)
     np.testing.assert_allclose(warm.controls[rows], top + guesses.EPIGRAPH_GUESS_MARGIN_W)
+    # Its slacks carry no multipliers, so a solve where cot weighs starts cold from it.
+    assert not np.any(warm.lam_x[problem.layout.epigraph_indices()])
+    assert not np.any(warm.lam_g[epigraph_constraints(problem)])
     again = solve(problem, {"cot": 1.0}, warm, SPEED)
     assert again.success, again.diagnosis()
-    assert again.criteria["cot"] == pytest.approx(cot.criteria["cot"], rel=0.05)
+    assert [a.strategy for a in again.attempts] == ["adaptive", "polish"]
+    # An optimum, not a stall with the slacks above their floors: from this gait one at
+    # least as low as the reference walk's (here a lower one).
+    _, _, x, u = problem.unpack(again.variables, SPEED)
+    assert np.abs(u[rows] - epigraph_floor(problem, x, u)).max() < 0.02  # W
+    assert again.objective <= cot.objective * (1 + 1e-6)
 
 
 def test_a_solve_stops_at_its_optimum_complementarity_and_all() -> None:

@@ -407,13 +407,13 @@ def test_every_committed_study_definition_loads(path: Path) -> None:
 
 
 def test_a_study_budget_sets_how_warm_starts_end() -> None:
-    from tuner.objective import _budget_config
+    from tuner.objective import budget_config
 
     direct = load_definition(STUDIES / "realism_search_gait2d_warm_direct.yaml")
     polished = load_definition(STUDIES / "realism_search_gait2d.yaml")
     for definition, expected in ((direct, True), (polished, False)):
         context = build_context(definition, {})
-        warm = _budget_config(context, warm=True, wall_time_left_s=None)
+        warm = budget_config(context, warm=True, wall_time_left_s=None)
         assert warm.warm_to_polish is expected
         assert warm.max_iterations == definition.budget.warm_iterations and not warm.retry
 

@@ -194,7 +194,7 @@ def build_context(definition: StudyDefinition, scales: Mapping[str, float]) -> S
     return StudyContext(definition, normative, tracking, speed, config, dict(scales))
 
 
-def _budget_config(
+def budget_config(
     context: StudyContext, *, warm: bool, wall_time_left_s: float | None
 ) -> ProblemConfig:
     """IPOPT settings of a warm (capped at ``warm_iterations``, not retried) or cold
@@ -219,7 +219,7 @@ def _solve(
     wall_time_left_s: float | None,
 ) -> GaitSolution:
     """One solve of the trial (warm or cold) with its budget's IPOPT settings."""
-    config = _budget_config(context, warm=warm, wall_time_left_s=wall_time_left_s)
+    config = budget_config(context, warm=warm, wall_time_left_s=wall_time_left_s)
     mean, weight = context.tracking_targets
     return solve(get_problem(config), weights, guess, context.speed_m_s, mean, weight)
 

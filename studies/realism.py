@@ -29,12 +29,12 @@ import argparse
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 from records import braking_grf_peak_bw, vertical_grf_peak_bw, write_record
 
 from solver.criteria import CRITERIA
-from tuner.definition import MODELS, parse_definition
+from tuner.definition import MODELS, StudyDefinition, parse_definition
 from tuner.evaluation import plot_evaluation
 from tuner.inner import parse_weights
 from tuner.objective import StudyContext, TrialOutcome, build_context, run_trial
@@ -47,7 +47,7 @@ TABLE3_KNEE_LIGAMENT = 0.25
 NORMALISATIONS = ("cot_walk", "tracking_walk", "alone")
 
 
-def context(mesh: int, model: str) -> StudyContext:
+def context(mesh: int, model: str, metabolic_model: str = "bhargava2004") -> StudyContext:
     """A context whose scales are 1: the weights given to :func:`solve` are the NLP's.
     It tracks the scored set itself (the ceiling, circular on purpose)."""
     definition = parse_definition(
@@ -56,6 +56,7 @@ def context(mesh: int, model: str) -> StudyContext:
             "criteria": list(CRITERIA),
             "mesh": mesh,
             "model": model,
+            "metabolic_model": metabolic_model,
             "normalisation": "none",
             "tracking_normative": "recommended",
         }
@@ -139,12 +140,18 @@ def main(argv: list[str] | None = None) -> int:
         type=parse_weights,
         help="a weight vector normalised by the cot walk, as cot=5,impact=1 (repeatable)",
     )
+    parser.add_argument(
+        "--metabolic",
+        default="bhargava2004",
+        choices=get_args(StudyDefinition.model_fields["metabolic_model"].annotation),
+        help="how cot enters the NLP (a study's metabolic_model; default %(default)s)",
+    )
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--figure", type=Path, default=None)
     args = parser.parse_args(argv)
 
     t0 = time.perf_counter()
-    ctx = context(args.mesh, args.model)
+    ctx = context(args.mesh, args.model, args.metabolic)
     rows: list[dict[str, Any]] = []
     solved: dict[str, TrialOutcome] = {}
     for key in (*SINGLE, "tracking"):
@@ -192,6 +199,7 @@ def main(argv: list[str] | None = None) -> int:
             rows,
             mesh=args.mesh,
             model=args.model,
+            metabolic_model=args.metabolic,
             speed_m_s=ctx.speed_m_s,
             wall_time_s=wall,
             normative=ctx.normative.name,

@@ -105,6 +105,51 @@ def test_two_workers_on_sqlite_meet_the_budget_exactly(tmp_path: Path) -> None:
     assert set(study.user_attrs[storage.SCALES_ATTR]) == set(STUDY["criteria"])
 
 
+#: A process that claims queued trials of a SQLite study as a worker does (``ask``), from
+#: the moment a file appears, until the queue is empty, and prints the numbers it got.
+CLAIMS = """
+import sys, time
+from pathlib import Path
+import optuna
+from tuner import storage
+url, name, go, queued = sys.argv[1], sys.argv[2], Path(sys.argv[3]), int(sys.argv[4])
+study = optuna.load_study(study_name=name, storage=storage.open_storage(url))
+print("ready", flush=True)
+while not go.exists():
+    time.sleep(0.001)
+claimed = []
+while (number := study.ask().number) < queued:
+    claimed.append(number)
+print(" ".join(map(str, claimed)), flush=True)
+"""
+
+
+def test_queued_trials_on_sqlite_go_to_one_worker_each(tmp_path: Path) -> None:
+    """SQLite ignores SELECT … FOR UPDATE, so two workers could both read a queued trial
+    as waiting and both run it (the second then could not tell it: "Cannot tell a
+    COMPLETE trial"); every transaction is immediate, so they take turns."""
+    url, name, queued = f"sqlite:///{tmp_path / 'queue.db'}", "queue", 40
+    study = optuna.create_study(study_name=name, storage=storage.open_storage(url))
+    for i in range(queued):
+        study.enqueue_trial({"x": float(i)})
+    go = tmp_path / "go"
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", CLAIMS, url, name, str(go), str(queued)],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(4)
+    ]
+    for p in procs:
+        assert p.stdout is not None and p.stdout.readline().strip() == "ready"
+    go.touch()
+    claims = [p.communicate(timeout=120)[0].split() for p in procs]
+    assert all(p.returncode == 0 for p in procs)
+    numbers = sorted(int(n) for c in claims for n in c)
+    assert numbers == list(range(queued)), f"claimed: {claims}"
+
+
 def test_two_workers_on_a_journal_file(tmp_path: Path) -> None:
     study_file = write_study(tmp_path, "journal", 4)
     url = str(tmp_path / "journal.log")

@@ -1,7 +1,8 @@
 """Where studies live: Optuna storage, the artifact store, and what a study keeps.
 
 - ``sqlite:///FILE.db`` (the embedded default): one file; several local worker processes
-  share it (a long busy timeout instead of failing on the file's lock).
+  share it (a long busy timeout instead of failing on the file's lock, and every
+  transaction immediate, so that two workers never both claim one queued trial).
 - ``postgresql://…``: many workers on many machines — Optuna's documented pattern of
   workers sharing one RDB; no scheduler or queue of our own.
 - a file path without ``://`` (``runs/study.log``): Optuna's journal file, for several
@@ -180,19 +181,46 @@ def open_storage(
         with warnings.catch_warnings():
             # Heartbeats are marked experimental; they are what this module relies on.
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            return RDBStorage(
+            rdb = RDBStorage(
                 url,
                 engine_kwargs=engine,
                 heartbeat_interval=heartbeat_interval_s,
                 grace_period=grace_period_s,
                 heartbeat_stale_trial_callback=retry_stale_trial,
             )
+        if url.startswith("sqlite:"):
+            _immediate_transactions(rdb.engine)
+        return rdb
     except (ImportError, ValueError, sqlalchemy.exc.SQLAlchemyError) as exc:
         # SQLAlchemy's errors carry the driver's or the server's own reason.
         reason = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
         raise ValueError(
             f"--storage {shown(url)}: Optuna cannot open it ({exc.__class__.__name__}: {reason})"
         ) from None
+
+
+def _immediate_transactions(engine: sqlalchemy.Engine) -> None:
+    """Begin every transaction on a SQLite file with ``BEGIN IMMEDIATE``.
+
+    Optuna claims a queued trial by reading it as waiting and writing it as running in
+    one transaction, under ``SELECT … FOR UPDATE``, which SQLite ignores: two processes
+    could both read it as waiting, both run it, and the second fail to tell it. An
+    immediate transaction takes the file's write lock before it reads, so the second
+    reads the trial as running and takes another (``tests/test_tuner_e2e.py``). This is
+    SQLAlchemy's documented pattern for pysqlite: the driver's own implicit ``BEGIN``
+    off, ours on each transaction.
+    """
+
+    @sqlalchemy.event.listens_for(engine, "connect")
+    def _driver_begins_nothing(dbapi_connection: Any, _record: Any) -> None:
+        dbapi_connection.isolation_level = None
+
+    @sqlalchemy.event.listens_for(engine, "begin")
+    def _begin_immediate(connection: sqlalchemy.Connection) -> None:
+        connection.exec_driver_sql("BEGIN IMMEDIATE")
+
+    # Connections opened while Optuna created the tables predate the listeners.
+    engine.dispose()
 
 
 def load_named_study(backend: BaseStorage, url: str, name: str | None) -> optuna.Study:

@@ -115,8 +115,7 @@ def solve(
     epigraph = bool(problem.layout.epigraph_rows) and weights["cot"] > 0
     if warm and epigraph and not _epigraph_multipliers(problem, guess):
         # From a solve where cot did not weigh, its slacks carry no multipliers, which a
-        # warm start's small first μ needs: such a start goes cold from its gait (from
-        # 1e-7 it took four times the iterations, in tests/test_epigraph.py).
+        # warm start's small first μ needs: such a start goes cold from its gait.
         warm = False
     if warm:
         args.update(lam_x0=guess.lam_x, lam_g0=guess.lam_g)

@@ -45,10 +45,10 @@ RETRY_STRATEGY = {"adaptive": "monotone", "warm": "monotone"}
 #: multipliers of a cold start at μ over their slack, and converges only
 #: once complementarity is below :data:`EPIGRAPH_COMPLEMENTARITY`, or it stops far above
 #: its optimum (README, "Measured"; ``tests/test_epigraph.py``). A warm start's source
-#: ended near μ = 1e-10 with every slack that close to its floor: from 1e-5 the barrier
-#: first pushes them all back and the solve wanders, from 1e-9 the active floors cannot
-#: change; 1e-7 between them (``studies/epigraph_warm.py``). No rule tried is robust: the
-#: counts are chaotic in μ's start and the speed.
+#: ended with its complementarity below that, every slack as close to its floor: a first
+#: μ far above it pushes them all back, one at it leaves the active floors no room to
+#: change, so a warm start's lies between (README, "Measured": ``studies/epigraph_warm.py``).
+#: No rule tried is robust: the counts are chaotic in μ's start and the speed.
 EPIGRAPH_MU_INIT = {"adaptive": 1e-5, "warm": 1e-7, "monotone": 1e-6, "polish": 1e-9}
 EPIGRAPH_COMPLEMENTARITY = 1e-9
 

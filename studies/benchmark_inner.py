@@ -238,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
         "--speed",
         type=float,
         default=SPEED,
-        help="imposed speed [m/s] (default %(default)s; the normative set's is 1.26)",
+        help="imposed speed [m/s] (default %(default)s; the normative set's is 1.2602)",
     )
     parser.add_argument("--json", default=None, help="write the runs and summary to this file")
     parser.add_argument(
@@ -272,6 +272,8 @@ def main(argv: list[str] | None = None) -> int:
         help="an IPOPT option over the defaults (repeatable), e.g. mu_strategy=monotone",
     )
     args = parser.parse_args(argv)
+    if (args.moco or args.only_moco) and args.speed != SPEED:
+        parser.error(f"--speed: the Moco comparison walks at its example's {SPEED} m/s")
     try:
         ipopt = ipopt_options(args.ipopt)
     except ValueError as exc:

@@ -7,9 +7,12 @@ barrier first pushes them back. For the gait2d search's box
 solves the study's reference walk cold, draws weight vectors log-uniformly from the
 box, and warm-starts each from the reference walk as a trial of the study would (its
 multipliers, the study's ``warm_iterations``, no retry) with each first μ given, and
-once without the multipliers (a cold start from that gait).
+once without the multipliers (a cold start from that gait). A variant's μ (an IPOPT
+option over the defaults) starts each of its attempts, the polish of a converged start
+too: compare the variants by the starts that converge and the first attempt's
+iterations (``first_attempt_iterations``), not by their totals.
 
-    python studies/epigraph_warm.py --vectors 22 --mu 1e-5,1e-6,1e-7,1e-8 \\
+    python studies/epigraph_warm.py --vectors 22 --mu 1e-5,1e-6,1e-7,1e-8,1e-9 \\
         --json studies/results/epigraph_warm.json
 """
 
@@ -49,6 +52,9 @@ def summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
         if done
         else None,
         "median_wall_time_s": statistics.median(r["wall_time_s"] for r in runs),
+        "median_first_attempt_iterations": statistics.median(
+            r["attempts"][0]["iterations"] for r in runs
+        ),
     }
 
 
@@ -59,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--definition", default=str(DEFINITION))
     parser.add_argument("--vectors", type=int, default=22)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--mu", default="1e-5,1e-6,1e-7,1e-8", help="first μ of each variant")
+    parser.add_argument("--mu", default="1e-5,1e-6,1e-7,1e-8,1e-9", help="first μ of each variant")
     parser.add_argument("--json", default=None)
     args = parser.parse_args(argv)
     try:
@@ -68,6 +74,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--mu: not a comma-separated list of numbers: {args.mu!r}")
     if not all(m > 0 for m in mus):
         parser.error(f"--mu: every first μ must be positive: {args.mu!r}")
+    commit = git_commit()
     definition = load_definition(args.definition)
     if definition.metabolic_model != "bhargava2004_epigraph":
         parser.error(f"--definition: {args.definition} does not use the epigraph cot")
@@ -127,6 +134,10 @@ def main(argv: list[str] | None = None) -> int:
                 "iterations": s.iterations,
                 "wall_time_s": s.wall_time_s,
                 "objective": s.objective,
+                "attempts": [
+                    {"strategy": a.strategy, "status": a.status, "iterations": a.iterations}
+                    for a in s.attempts
+                ],
             }
             runs.append(run)
             print(
@@ -135,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
     result = {
-        **header(git_commit()),
+        **header(commit),
         "definition": Path(args.definition).name,
         "mesh": definition.mesh,
         "speed_m_s": context.speed_m_s,

@@ -141,10 +141,14 @@ def test_queued_trials_on_sqlite_go_to_one_worker_each(tmp_path: Path) -> None:
         )
         for _ in range(4)
     ]
-    for p in procs:
-        assert p.stdout is not None and p.stdout.readline().strip() == "ready"
-    go.touch()
-    claims = [p.communicate(timeout=120)[0].split() for p in procs]
+    try:
+        for p in procs:
+            assert p.stdout is not None and p.stdout.readline().strip() == "ready"
+        go.touch()
+        claims = [p.communicate(timeout=120)[0].split() for p in procs]
+    finally:
+        for p in procs:
+            p.kill()
     assert all(p.returncode == 0 for p in procs)
     numbers = sorted(int(n) for c in claims for n in c)
     assert numbers == list(range(queued)), f"claimed: {claims}"

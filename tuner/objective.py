@@ -197,9 +197,15 @@ def build_context(definition: StudyDefinition, scales: Mapping[str, float]) -> S
 def budget_config(
     context: StudyContext, *, warm: bool, wall_time_left_s: float | None
 ) -> ProblemConfig:
-    """IPOPT settings of a warm (capped at ``warm_iterations``, not retried) or cold
-    (``iterations``, retried) solve, within the wall time the trial has left; the same
-    NLP, so no rebuild."""
+    """IPOPT settings of one of a trial's solves; the same NLP, so no rebuild.
+
+    Parameters
+    ----------
+    context : the study's context (its definition's ``budget``).
+    warm : a warm start (capped at ``warm_iterations``, not retried), else a cold solve
+        (``iterations``, retried).
+    wall_time_left_s : the wall time the trial has left [s] (``None``: no limit).
+    """
     budget = context.definition.budget
     return dataclasses.replace(
         context.config,

@@ -188,7 +188,9 @@ def open_storage(
                 grace_period=grace_period_s,
                 heartbeat_stale_trial_callback=retry_stale_trial,
             )
-        if url.startswith("sqlite:"):
+        if _storage_file(url) is not None and rdb.engine.dialect.name == "sqlite":
+            # Shared by processes; an in-memory database lives on one connection that
+            # dispose() would close.
             _immediate_transactions(rdb.engine)
         return rdb
     except (ImportError, ValueError, sqlalchemy.exc.SQLAlchemyError) as exc:
@@ -208,7 +210,10 @@ def _immediate_transactions(engine: sqlalchemy.Engine) -> None:
     immediate transaction takes the file's write lock before it reads, so the second
     reads the trial as running and takes another (``tests/test_tuner_e2e.py``). This is
     SQLAlchemy's documented pattern for pysqlite: the driver's own implicit ``BEGIN``
-    off, ours on each transaction.
+    off, ours on each transaction. Readers (report, dashboard, the API) then take the
+    lock too, each for a transaction's length, within the busy timeout. A storage
+    rebuilt from a pickle (Optuna's ``__setstate__``) would lose the listeners; nothing
+    here pickles one.
     """
 
     @sqlalchemy.event.listens_for(engine, "connect")

@@ -148,8 +148,8 @@ class ProblemDefinition(BaseModel):
     mesh: int = Field(default=50, ge=MESH_LIMITS[0], le=MESH_LIMITS[1])
     scheme: Literal["trapezoidal", "hermite_simpson"] = "trapezoidal"
     # cot's formulation (solver.metabolics): OpenSim's smoothed switches, or their exact
-    # maximum as an epigraph (far faster where cot leads, slower elsewhere, measured on
-    # the published model only: README, "Measured").
+    # maximum as an epigraph (far faster where cot leads, slower elsewhere: README,
+    # "Measured").
     metabolic_model: Literal["bhargava2004", "bhargava2004_epigraph"] = "bhargava2004"
     budget: Budget = Field(default_factory=Budget)
 

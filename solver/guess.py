@@ -29,7 +29,7 @@ from solver.criteria import CRITERIA, typical_size, validate_weights
 from solver.problem import NLP_FIELDS, BuiltProblem, Guess, config_dict
 from solver.sides import mirror_name, side_of
 from solver.solution import GaitSolution
-from solver.solving import epigraph_constraints, epigraph_floor
+from solver.solving import epigraph_floor, without_epigraph_multipliers
 
 #: Penetration [m] of the lowest sphere in the guess: about the static depth in stance.
 GUESS_PENETRATION_M = 0.004
@@ -219,9 +219,7 @@ def from_solution(problem: BuiltProblem, solution: GaitSolution) -> Guess:
             if inert and lam_x is not None and lam_g is not None:
                 # Multipliers of fixed slacks and freed rows say nothing of an epigraph
                 # that weighs (solver.solving.solve then starts such a solve cold).
-                lam_x, lam_g = lam_x.copy(), lam_g.copy()
-                lam_x[problem.layout.epigraph_indices()] = 0.0
-                lam_g[epigraph_constraints(problem)] = 0.0
+                lam_x, lam_g = without_epigraph_multipliers(problem, lam_x, lam_g)
         return Guess(x, u, duration, speed, lam_x, lam_g)
     return Guess(x, u, duration, speed)
 

@@ -239,11 +239,20 @@ def _inert_epigraph(problem: BuiltProblem, args: dict[str, Any]) -> dict[str, An
     # A warm start from a solve where cot weighed: free rows and fixed slacks carry no
     # multipliers.
     if "lam_g0" in args:
-        lam_g, lam_x = np.array(args["lam_g0"], float), np.array(args["lam_x0"], float)
-        lam_g[rows] = 0.0
-        lam_x[slacks] = 0.0
+        lam_x, lam_g = without_epigraph_multipliers(problem, args["lam_x0"], args["lam_g0"])
         inert.update(lam_g0=lam_g, lam_x0=lam_x)
     return inert
+
+
+def without_epigraph_multipliers(
+    problem: BuiltProblem, lam_x: np.ndarray, lam_g: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Copies of IPOPT's multipliers (of the bounds on w, of g) with those of the
+    metabolic slacks' bounds and of the epigraph's floor rows at 0."""
+    lam_x, lam_g = np.array(lam_x, float), np.array(lam_g, float)
+    lam_x[problem.layout.epigraph_indices()] = 0.0
+    lam_g[epigraph_constraints(problem)] = 0.0
+    return lam_x, lam_g
 
 
 def epigraph_constraints(problem: BuiltProblem) -> slice:

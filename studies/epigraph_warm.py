@@ -1,7 +1,8 @@
 """Warm starts of an epigraph ``cot`` where the tuner searches: from which first μ?
 
-A study's warm start brings the multipliers of a solve that ended near μ = 1e-10, with
-every slack that close to its floor; the first μ of the new solve decides how far the
+A study's warm start brings the multipliers of a solve that ended with its
+complementarity below ``solver.solving.EPIGRAPH_COMPLEMENTARITY``, every slack as close
+to its floor; the first μ of the new solve decides how far the
 barrier first pushes them back. For the gait2d search's box
 (``studies/realism_search_gait2d_epigraph.yaml``, at the normative set's speed), this
 solves the study's reference walk cold, draws weight vectors log-uniformly from the
@@ -33,7 +34,7 @@ from provenance import git_commit, header, write_summary
 from solver import guess as guesses
 from solver.problem import get_problem, solve
 from solver.solving import EPIGRAPH_MU_INIT
-from tuner.definition import load_definition
+from tuner.definition import DefinitionError, load_definition
 from tuner.objective import budget_config, build_context
 from tuner.space import solver_weights, weights_from_params
 from tuner.worker import scales_from
@@ -74,8 +75,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--mu: not a comma-separated list of numbers: {args.mu!r}")
     if not all(m > 0 for m in mus):
         parser.error(f"--mu: every first μ must be positive: {args.mu!r}")
+    if args.vectors < 1:
+        parser.error(f"--vectors: at least 1, got {args.vectors}")
     commit = git_commit()
-    definition = load_definition(args.definition)
+    try:
+        definition = load_definition(args.definition)
+    except DefinitionError as exc:
+        parser.error(f"--definition: {exc}")
     if definition.metabolic_model != "bhargava2004_epigraph":
         parser.error(f"--definition: {args.definition} does not use the epigraph cot")
 

@@ -39,9 +39,12 @@ class Solver(Model):
 
 class WarmStartSource(Model):
     """Where the trial's solve started: warm from a stored gait (``source_trial``, or a
-    reference solve when ``None``), and whether the warm solve was kept."""
+    reference solve when ``None``), whether with that solve's IPOPT multipliers
+    (``multipliers``; ``None`` for trials recorded before gaittune kept it), and whether
+    the warm solve was kept."""
 
     attempted: bool
+    multipliers: bool | None
     used: bool
     source_trial: int | None
 

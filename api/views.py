@@ -191,6 +191,11 @@ def trial_view(snapshot: Snapshot, t: FrozenTrial, *, full: bool) -> schemas.Tri
         ),
         warm_start=schemas.WarmStartSource(
             attempted=bool(attrs.get("warm_start/attempted", 0)),
+            multipliers=(
+                None
+                if "warm_start/multipliers" not in attrs
+                else bool(attrs["warm_start/multipliers"])
+            ),
             used=bool(attrs.get("warm_start/used", 0)),
             source_trial=_number(attrs, "warm_start/source_trial"),
         ),

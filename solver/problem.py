@@ -71,6 +71,7 @@ from solver.solving import (
     NonFiniteSolutionError,
     evaluate_points,
     solve,
+    takes_multipliers,
 )
 from solver.transcription import Transcription
 
@@ -98,6 +99,7 @@ __all__ = [
     "mirror_matrices",
     "nlp_config",
     "solve",
+    "takes_multipliers",
     "tracked_names",
 ]
 

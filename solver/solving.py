@@ -103,7 +103,6 @@ def solve(
     speed_m_s = check_speed(speed_m_s)
     p = problem.parameters(weights, speed_m_s, target_mean, target_weight)
     w0 = np.clip(problem.pack(guess), problem.lbx, problem.ubx)
-    warm = guess.lam_x is not None and guess.lam_g is not None
     args: dict[str, Any] = {
         "x0": w0,
         "p": p,
@@ -113,10 +112,7 @@ def solve(
         "ubg": problem.ubg,
     }
     epigraph = bool(problem.layout.epigraph_rows) and weights["cot"] > 0
-    if warm and epigraph and not _epigraph_multipliers(problem, guess):
-        # From a solve where cot did not weigh, its slacks carry no multipliers, which a
-        # warm start's small first μ needs: such a start goes cold from its gait.
-        warm = False
+    warm = takes_multipliers(problem, weights, guess)
     if warm:
         args.update(lam_x0=guess.lam_x, lam_g0=guess.lam_g)
     if problem.layout.epigraph_rows and not epigraph:
@@ -261,9 +257,24 @@ def epigraph_constraints(problem: BuiltProblem) -> slice:
     return slice(0, 0) if block is None else slice(block.start, block.start + block.size)
 
 
-def _epigraph_multipliers(problem: BuiltProblem, guess: Guess) -> bool:
-    """Whether a warm start's slacks carry multipliers (any of their bounds' or rows')."""
-    assert guess.lam_x is not None and guess.lam_g is not None
+def takes_multipliers(problem: BuiltProblem, weights: dict[str, float], guess: Guess) -> bool:
+    """Whether :func:`solve` starts warm from ``guess``, with its multipliers (else cold,
+    from its point).
+
+    Not when the guess has none, nor where an epigraph ``cot`` weighs and its slacks carry
+    none (the guess comes from a solve where ``cot`` did not weigh): a warm start's small
+    first μ needs them.
+
+    Parameters
+    ----------
+    problem : the built problem.
+    weights : criterion weights by key (missing keys weigh 0).
+    guess : the initial point, with or without ``lam_x``/``lam_g``.
+    """
+    if guess.lam_x is None or guess.lam_g is None:
+        return False
+    if not problem.layout.epigraph_rows or not weights.get("cot", 0.0) > 0:
+        return True
     slacks = problem.layout.epigraph_indices()
     rows = epigraph_constraints(problem)
     return bool(np.any(guess.lam_x[slacks]) or np.any(guess.lam_g[rows]))

@@ -195,7 +195,13 @@ def test_trials_page_and_detail(service: Service) -> None:
         "iterations": 42,
         "wall_time_s": 1.25,
     }
-    assert trial["warm_start"] == {"attempted": True, "used": True, "source_trial": None}
+    # Stored before gaittune kept the multipliers' use: unknown, not false.
+    assert trial["warm_start"] == {
+        "attempted": True,
+        "multipliers": None,
+        "used": True,
+        "source_trial": None,
+    }
     assert trial["worker"] == "host:1" and trial["duration_s"] >= 0
     assert trial["files"] == list(storage.TRIAL_FILES)
     failed = strict(service.client.get("/studies/seeded/trials/1"))

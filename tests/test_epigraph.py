@@ -12,7 +12,14 @@ from test_pointwise import whole_nlp_ad_and_ours
 from solver import criteria
 from solver import guess as guesses
 from solver.bounds import EPIGRAPH_BOUNDS_W, EPIGRAPH_SCALE_W
-from solver.problem import BuiltProblem, ProblemConfig, _kernel, get_problem, solve
+from solver.problem import (
+    BuiltProblem,
+    ProblemConfig,
+    _kernel,
+    get_problem,
+    solve,
+    takes_multipliers,
+)
 from solver.solution import GaitSolution
 from solver.solving import epigraph_constraints, epigraph_floor, evaluate_points
 
@@ -111,6 +118,9 @@ def test_without_cot_the_slacks_rest_at_zero_and_a_warm_start_raises_them(
     # Its slacks carry no multipliers, so a solve where cot weighs starts cold from it.
     assert not np.any(warm.lam_x[problem.layout.epigraph_indices()])
     assert not np.any(warm.lam_g[epigraph_constraints(problem)])
+    assert not takes_multipliers(problem, {"cot": 1.0}, warm)
+    # Where cot does not weigh, the slacks are inert: its other multipliers serve.
+    assert takes_multipliers(problem, {"muscle_activity": 2.0}, warm)
     again = solve(problem, {"cot": 1.0}, warm, SPEED)
     assert again.success, again.diagnosis()
     assert [a.strategy for a in again.attempts] == ["adaptive", "polish"]
@@ -172,3 +182,31 @@ def test_a_solve_without_cot_warm_from_one_with_it_drops_the_slacks_multipliers(
     assert np.all(inert["lbg"][rows] == -np.inf) and np.all(inert["ubx"][slacks] == 0.0)
     solved = solve(problem, {"muscle_activity": 1.0}, warm, SPEED)
     assert solved.success, solved.diagnosis()
+
+
+def test_a_trial_warm_from_a_gait_without_cot_gets_the_cold_budget() -> None:
+    """Its slacks carry no multipliers, so the solve starts cold from the source's gait:
+    under the warm budget (here one iteration) it would fail and be solved again from the
+    reference walk, the source's gait lost."""
+    from tuner.definition import parse_definition
+    from tuner.objective import WarmStart, build_context, run_trial
+
+    definition = parse_definition(
+        {
+            "name": "epigraph-warm",
+            "criteria": ["cot", "muscle_activity"],
+            "mesh": 15,
+            "metabolic_model": "bhargava2004_epigraph",
+            "normalisation": "none",
+            "budget": {"warm_iterations": 1},
+        }
+    )
+    context = build_context(definition, {"cot": 1.0, "muscle_activity": 1.0})
+    source = run_trial(context, {"muscle_activity": 1.0})
+    assert source.solution is not None and source.solution.success
+    start = WarmStart(source.solution, 0)
+    outcome = run_trial(context, {"cot": 1.0, "muscle_activity": 1.0}, start)
+    assert outcome.warm_attempted and not outcome.warm_multipliers
+    assert outcome.warm_used, outcome.reasons
+    assert outcome.solution is not None and outcome.solution.attempts[0].strategy == "adaptive"
+    assert outcome.iterations > 1

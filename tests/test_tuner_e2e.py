@@ -302,6 +302,7 @@ def test_a_warm_start_crosses_processes_through_the_storage(tmp_path: Path) -> N
     first, second = sorted(complete(load(url, "warm")), key=lambda t: t.number)
     assert first.user_attrs["warm_start/attempted"] == 0
     assert second.user_attrs["warm_start/attempted"] == 1
+    assert second.user_attrs["warm_start/multipliers"] == 1
     assert second.user_attrs["warm_start/source_trial"] == first.number
 
 

@@ -106,7 +106,8 @@ class Budget(BaseModel):
     iterations : IPOPT iterations of a cold solve (and again of its retry).
     wall_time_s : wall time of the whole trial [s], warm and cold solves together (each
         IPOPT run gets what is left); ``None`` for no limit.
-    warm_iterations : iterations of a warm start before it is abandoned for a cold solve
+    warm_iterations : iterations of a warm start (one with its source's multipliers:
+        one without them has the cold budget) before it is abandoned for a cold solve
         from the reference walk (a warm start that wanders can cost several times a cold
         one: ``studies/benchmark_inner.py`` reports its worst case).
     warm_to_polish : a warm start solves straight to the polish tolerance instead of

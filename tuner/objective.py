@@ -36,6 +36,7 @@ from solver.problem import (
     config_dict,
     get_problem,
     solve,
+    takes_multipliers,
 )
 from solver.solution import (
     STANDARD_GRAVITY,
@@ -88,7 +89,10 @@ class TrialOutcome:
     values : the objective values (the penalty when it does not walk).
     iterations, wall_time_s : IPOPT iterations and seconds of every solve of the trial.
     warm_source : the warm start's source trial (``None``: none, or a reference solve).
-    warm_attempted : whether the trial started warm.
+    warm_attempted : whether the trial started warm (from a source's gait).
+    warm_multipliers : whether that start took the source's IPOPT multipliers (not where
+        they say nothing of this NLP or of an epigraph ``cot`` that now weighs: a cold
+        solve from the source's gait, with the cold budget).
     warm_used : whether the kept solution is the warm solve's (else the cold one's).
     status : IPOPT's status of the kept solve.
     """
@@ -104,6 +108,7 @@ class TrialOutcome:
     wall_time_s: float
     warm_source: int | None
     warm_attempted: bool
+    warm_multipliers: bool
     warm_used: bool
     status: str
 
@@ -291,8 +296,9 @@ def run_trial(
 ) -> TrialOutcome:
     """Solve and score one set of normalised weights (the trial contract).
 
-    A warm start (with its IPOPT multipliers when it solved the same NLP) gets
-    ``budget.warm_iterations``; when it does not converge (or returns a non-finite point),
+    A warm start with its IPOPT multipliers (see :func:`solver.problem.takes_multipliers`)
+    gets ``budget.warm_iterations``, one without them the cold budget from the source's
+    gait; when it does not converge (or returns a non-finite point),
     the trial solves again cold from the reference walk with ``budget.iterations`` and a
     retry. ``budget.wall_time_s`` bounds the whole trial: each solve gets what is left.
     The outcome keeps the last solve's solution, and the iterations and seconds of all.
@@ -323,8 +329,11 @@ def run_trial(
         non_finite = None
         return result
 
+    warm_multipliers = False
     if start is not None:
-        solution = attempt(guesses.from_solution(context.problem, start.solution), True)
+        warm_guess = guesses.from_solution(context.problem, start.solution)
+        warm_multipliers = takes_multipliers(context.problem, weights, warm_guess)
+        solution = attempt(warm_guess, warm_multipliers)
         warm_used = solution is not None and solution.success
         if not warm_used:
             log.info(
@@ -359,6 +368,7 @@ def run_trial(
         wall_time_s=time.perf_counter() - t0,
         warm_source=start.source_trial if start is not None else None,
         warm_attempted=start is not None,
+        warm_multipliers=warm_multipliers,
         warm_used=warm_used,
         status=status,
     )

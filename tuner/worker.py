@@ -205,6 +205,7 @@ def trial_attrs(outcome: TrialOutcome) -> dict[str, float]:
         "solver/iterations": outcome.iterations,
         "solver/wall_time_s": outcome.wall_time_s,
         "warm_start/attempted": int(outcome.warm_attempted),
+        "warm_start/multipliers": int(outcome.warm_multipliers),
         "warm_start/used": int(outcome.warm_used),
     }
     if outcome.warm_source is not None:

@@ -485,6 +485,11 @@ EPIGRAPH_MODELS: dict[str, Callable[..., tuple[Any, Any]]] = {
 }
 
 
+#: Each epigraph model's smoothed counterpart: the model whose rate it reports, as an NLP
+#: of its own (where an epigraph solve fails, a tuner's trial solves that one).
+SMOOTHED_COUNTERPARTS: dict[str, str] = {"bhargava2004_epigraph": "bhargava2004"}
+
+
 def is_epigraph(key: str) -> bool:
     """Whether the metabolic model ``key`` is an epigraph formulation."""
     return key in EPIGRAPH_MODELS

@@ -210,3 +210,47 @@ def test_a_trial_warm_from_a_gait_without_cot_gets_the_cold_budget() -> None:
     assert outcome.warm_used, outcome.reasons
     assert outcome.solution is not None and outcome.solution.attempts[0].strategy == "adaptive"
     assert outcome.iterations > 1
+
+
+def test_a_trial_whose_epigraph_fails_solves_the_smoothed_counterpart(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A failure of the epigraph (here a real IPOPT run cut to one iteration) does not lose
+    the trial: it solves the smoothed model's NLP cold and records that it did."""
+    import dataclasses
+
+    from tuner import objective
+    from tuner.definition import parse_definition
+
+    definition = parse_definition(
+        {
+            "name": "epigraph-fallback",
+            "criteria": ["cot", "muscle_activity"],
+            "mesh": 15,
+            "metabolic_model": "bhargava2004_epigraph",
+            "normalisation": "none",
+        }
+    )
+    context = objective.build_context(definition, {"cot": 1.0, "muscle_activity": 1.0})
+    assert context.fallback is not None
+    assert context.fallback.config.metabolic_model == PLAIN
+    assert context.fallback.nlp != context.nlp
+    real = objective._solve
+
+    def epigraph_fails(on: objective.StudyContext, *args: object, **kwargs: object) -> object:
+        if on.config.metabolic_model == EPIGRAPH:
+            budget = on.definition.budget.model_copy(update={"iterations": 1})
+            on = dataclasses.replace(
+                on, definition=on.definition.model_copy(update={"budget": budget})
+            )
+        return real(on, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(objective, "_solve", epigraph_fails)
+    outcome = objective.run_trial(context, {"cot": 1.0, "muscle_activity": 0.5})
+    assert outcome.fallback_used and outcome.nlp == context.fallback.nlp
+    assert outcome.failure is objective.FailureClass.WALKS, outcome.reasons
+    assert outcome.solution is not None
+    assert outcome.solution.config["metabolic_model"] == PLAIN
+    # Where cot is not an epigraph there is nothing to fall back to.
+    plain = parse_definition({**definition.model_dump(mode="json"), "metabolic_model": PLAIN})
+    assert objective.build_context(plain, {}).fallback is None

@@ -24,6 +24,7 @@ from functools import cached_property
 import numpy as np
 
 from solver import guess as guesses
+from solver.metabolics import SMOOTHED_COUNTERPARTS
 from solver.model import model_content_hash
 from solver.problem import (
     DEFAULT_SPEED_M_S,
@@ -94,6 +95,9 @@ class TrialOutcome:
         they say nothing of this NLP or of an epigraph ``cot`` that now weighs: a cold
         solve from the source's gait, with the cold budget).
     warm_used : whether the kept solution is the warm solve's (else the cold one's).
+    fallback_used : whether the kept solution is the smoothed counterpart's of an epigraph
+        ``cot`` (see :attr:`StudyContext.fallback`).
+    nlp : the :func:`nlp_key` of the NLP that produced the kept solution.
     status : IPOPT's status of the kept solve.
     """
 
@@ -110,6 +114,8 @@ class TrialOutcome:
     warm_attempted: bool
     warm_multipliers: bool
     warm_used: bool
+    fallback_used: bool
+    nlp: str
     status: str
 
 
@@ -162,6 +168,18 @@ class StudyContext:
     @property
     def nlp(self) -> str:
         return nlp_key(self.config)
+
+    @cached_property
+    def fallback(self) -> StudyContext | None:
+        """This study on the smoothed counterpart of its epigraph ``cot``
+        (:data:`solver.metabolics.SMOOTHED_COUNTERPARTS`), else ``None``: now and then an
+        epigraph solve fails where its smoothed approximation converges (README,
+        "Measured": the default-range study's trial 29), and a trial then solves that."""
+        smoothed = SMOOTHED_COUNTERPARTS.get(self.config.metabolic_model)
+        if smoothed is None:
+            return None
+        config = dataclasses.replace(self.config, metabolic_model=smoothed)
+        return dataclasses.replace(self, config=config)
 
 
 def study_speed(definition: StudyDefinition, normative: NormativeSet) -> tuple[str, float]:
@@ -300,7 +318,9 @@ def run_trial(
     gets ``budget.warm_iterations``, one without them the cold budget from the source's
     gait; when it does not converge (or returns a non-finite point),
     the trial solves again cold from the reference walk with ``budget.iterations`` and a
-    retry. ``budget.wall_time_s`` bounds the whole trial: each solve gets what is left.
+    retry. Where that fails too and ``cot`` is an epigraph, the trial solves its smoothed
+    counterpart cold, with the same budget (:attr:`StudyContext.fallback`).
+    ``budget.wall_time_s`` bounds the whole trial: each solve gets what is left.
     The outcome keeps the last solve's solution, and the iterations and seconds of all.
 
     Raises
@@ -316,11 +336,11 @@ def run_trial(
     non_finite: NonFiniteSolutionError | None = None
     warm_used = False
 
-    def attempt(guess: Guess, warm: bool) -> GaitSolution | None:
+    def attempt(guess: Guess, warm: bool, on: StudyContext = context) -> GaitSolution | None:
         nonlocal iterations, non_finite
         left = None if wall_budget is None else max(wall_budget - (time.perf_counter() - t0), 1e-3)
         try:
-            result = _solve(context, weights, guess, warm=warm, wall_time_left_s=left)
+            result = _solve(on, weights, guess, warm=warm, wall_time_left_s=left)
         except NonFiniteSolutionError as exc:
             iterations += exc.iterations
             non_finite = exc
@@ -343,9 +363,21 @@ def run_trial(
                 else f"trial {start.source_trial}",
                 "a non-finite point" if solution is None else solution.status,
             )
-    over_time = wall_budget is not None and time.perf_counter() - t0 >= wall_budget
-    if not warm_used and not over_time:
+
+    def over_time() -> bool:
+        return wall_budget is not None and time.perf_counter() - t0 >= wall_budget
+
+    if not warm_used and not over_time():
         solution = attempt(context.cold_guess, False)
+    solved_on = context
+    fallback = context.fallback
+    if fallback is not None and (solution is None or not solution.success) and not over_time():
+        log.info(
+            "the epigraph cot ended with %s cold; solving its smoothed counterpart",
+            "a non-finite point" if solution is None else solution.status,
+        )
+        solution = attempt(fallback.cold_guess, False, fallback)
+        solved_on = fallback
     failure: FailureClass
     reasons: tuple[str, ...]
     metrics: Metrics | None
@@ -370,5 +402,7 @@ def run_trial(
         warm_attempted=start is not None,
         warm_multipliers=warm_multipliers,
         warm_used=warm_used,
+        fallback_used=solved_on is not context,
+        nlp=solved_on.nlp,
         status=status,
     )

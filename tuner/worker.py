@@ -206,6 +206,7 @@ def trial_attrs(outcome: TrialOutcome) -> dict[str, float]:
         "solver/wall_time_s": outcome.wall_time_s,
         "warm_start/attempted": int(outcome.warm_attempted),
         "warm_start/multipliers": int(outcome.warm_multipliers),
+        "solver/fallback": int(outcome.fallback_used),
         "warm_start/used": int(outcome.warm_used),
     }
     if outcome.warm_source is not None:
@@ -301,7 +302,7 @@ def make_objective(
         # Peak resident memory of this worker so far: flat over a study when nothing
         # accumulates per trial.
         trial.set_user_attr("worker/peak_rss_mib", peak_rss_mib())
-        storage.set_trial_system_attr(trial, storage.NLP_ATTR, context.nlp)
+        storage.set_trial_system_attr(trial, storage.NLP_ATTR, outcome.nlp)
         storage.set_trial_system_attr(trial, "gaittune:failure", outcome.failure.name)
         storage.set_trial_system_attr(trial, "gaittune:status", outcome.status)
         if outcome.reasons:

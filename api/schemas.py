@@ -29,12 +29,14 @@ class Failure(Model):
 
 class Solver(Model):
     """IPOPT's side of a trial: the status of its kept solve, iterations and seconds of
-    all its solves."""
+    all its solves, and whether the kept solve is an epigraph ``cot``'s smoothed
+    counterpart (``fallback``; ``None`` for trials recorded before gaittune kept it)."""
 
     status: str | None
     success: bool | None
     iterations: int | None
     wall_time_s: float | None
+    fallback: bool | None
 
 
 class WarmStartSource(Model):

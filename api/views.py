@@ -152,6 +152,13 @@ def _number(attrs: Mapping[str, Any], key: str) -> int | None:
     return None if value is None else int(value)
 
 
+def _flag(attrs: Mapping[str, Any], key: str) -> bool | None:
+    """A 0/1 attribute as a bool; ``None`` where the trial does not have it (not yet
+    finished, or recorded before gaittune kept it)."""
+    value = attrs.get(key)
+    return None if value is None else bool(value)
+
+
 def trial_view(snapshot: Snapshot, t: FrozenTrial, *, full: bool) -> schemas.Trial:
     """A trial as the service shows it; ``full`` with every metric (else the overall
     ones). Its URL is a study's trial, or a job's result."""
@@ -172,7 +179,6 @@ def trial_view(snapshot: Snapshot, t: FrozenTrial, *, full: bool) -> schemas.Tri
             description=kind.description,
             reasons=system.get("gaittune:reasons"),
         )
-    success = attrs.get("solver/success")
     completed, started = t.datetime_complete, t.datetime_start
     return schemas.Trial(
         number=t.number,
@@ -185,17 +191,14 @@ def trial_view(snapshot: Snapshot, t: FrozenTrial, *, full: bool) -> schemas.Tri
         failure=failure,
         solver=schemas.Solver(
             status=system.get("gaittune:status"),
-            success=None if success is None else bool(success),
+            success=_flag(attrs, "solver/success"),
             iterations=_number(attrs, "solver/iterations"),
             wall_time_s=attrs.get("solver/wall_time_s"),
+            fallback=_flag(attrs, "solver/fallback"),
         ),
         warm_start=schemas.WarmStartSource(
             attempted=bool(attrs.get("warm_start/attempted", 0)),
-            multipliers=(
-                None
-                if "warm_start/multipliers" not in attrs
-                else bool(attrs["warm_start/multipliers"])
-            ),
+            multipliers=_flag(attrs, "warm_start/multipliers"),
             used=bool(attrs.get("warm_start/used", 0)),
             source_trial=_number(attrs, "warm_start/source_trial"),
         ),

@@ -194,6 +194,7 @@ def test_trials_page_and_detail(service: Service) -> None:
         "success": True,
         "iterations": 42,
         "wall_time_s": 1.25,
+        "fallback": None,
     }
     # Stored before gaittune kept the multipliers' use: unknown, not false.
     assert trial["warm_start"] == {

@@ -111,7 +111,7 @@ def solve(
         "lbg": problem.lbg,
         "ubg": problem.ubg,
     }
-    epigraph = bool(problem.layout.epigraph_rows) and weights["cot"] > 0
+    epigraph = epigraph_weighs(problem, weights)
     warm = takes_multipliers(problem, weights, guess)
     if warm:
         args.update(lam_x0=guess.lam_x, lam_g0=guess.lam_g)
@@ -257,6 +257,12 @@ def epigraph_constraints(problem: BuiltProblem) -> slice:
     return slice(0, 0) if block is None else slice(block.start, block.start + block.size)
 
 
+def epigraph_weighs(problem: BuiltProblem, weights: dict[str, float]) -> bool:
+    """Whether ``problem``'s ``cot`` is an epigraph and ``cot`` weighs in ``weights``
+    (missing keys weigh 0): only then do its slacks and floor rows take part."""
+    return bool(problem.layout.epigraph_rows) and weights.get("cot", 0.0) > 0
+
+
 def takes_multipliers(problem: BuiltProblem, weights: dict[str, float], guess: Guess) -> bool:
     """Whether :func:`solve` starts warm from ``guess``, with its multipliers (else cold,
     from its point).
@@ -273,7 +279,7 @@ def takes_multipliers(problem: BuiltProblem, weights: dict[str, float], guess: G
     """
     if guess.lam_x is None or guess.lam_g is None:
         return False
-    if not problem.layout.epigraph_rows or not weights.get("cot", 0.0) > 0:
+    if not epigraph_weighs(problem, weights):
         return True
     slacks = problem.layout.epigraph_indices()
     rows = epigraph_constraints(problem)

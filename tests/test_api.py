@@ -83,7 +83,9 @@ def seed(backend: BaseStorage, artifacts: Path, tmp: Path) -> optuna.Study:
         "solver/wall_time_s": 1.25,
         "solver/success": 1,
         "warm_start/attempted": 1,
+        "warm_start/multipliers": 0,
         "warm_start/used": 1,
+        "solver/fallback": 1,
     }.items():
         walk.set_user_attr(key, value)
     storage.set_trial_system_attr(walk, "gaittune:status", "Solve_Succeeded")
@@ -182,6 +184,9 @@ def test_trials_page_and_detail(service: Service) -> None:
     assert page["items"][0]["metrics"] == {"r2/overall": 0.61, "rmse_sd/overall": 1.5}
     rest = strict(service.client.get("/studies/seeded/trials", params={"offset": 2}))
     assert [t["state"] for t in rest["items"]] == ["running"]
+    # A trial without the attributes (running, or recorded before): unknown, not false.
+    assert rest["items"][0]["solver"]["fallback"] is None
+    assert rest["items"][0]["warm_start"]["multipliers"] is None
     trial = strict(service.client.get("/studies/seeded/trials/0"))
     assert trial["failure"] == {
         "value": 0,
@@ -194,12 +199,11 @@ def test_trials_page_and_detail(service: Service) -> None:
         "success": True,
         "iterations": 42,
         "wall_time_s": 1.25,
-        "fallback": None,
+        "fallback": True,
     }
-    # Stored before gaittune kept the multipliers' use: unknown, not false.
     assert trial["warm_start"] == {
         "attempted": True,
-        "multipliers": None,
+        "multipliers": False,
         "used": True,
         "source_trial": None,
     }

@@ -207,7 +207,7 @@ def test_a_trial_warm_from_a_gait_without_cot_gets_the_cold_budget() -> None:
     start = WarmStart(source.solution, 0)
     outcome = run_trial(context, {"cot": 1.0, "muscle_activity": 1.0}, start)
     assert outcome.warm_attempted and not outcome.warm_multipliers
-    assert outcome.warm_used, outcome.reasons
+    assert outcome.warm_used and not outcome.fallback_used, outcome.reasons
     assert outcome.solution is not None and outcome.solution.attempts[0].strategy == "adaptive"
     assert outcome.iterations > 1
 

@@ -318,8 +318,10 @@ def run_trial(
     gets ``budget.warm_iterations``, one without them the cold budget from the source's
     gait; when it does not converge (or returns a non-finite point),
     the trial solves again cold from the reference walk with ``budget.iterations`` and a
-    retry. Where that fails too and ``cot`` is an epigraph, the trial solves its smoothed
-    counterpart cold, with the same budget (:attr:`StudyContext.fallback`).
+    retry. Where that fails too and ``cot`` is an epigraph that weighs, the trial solves
+    its smoothed counterpart cold, with the same budget (:attr:`StudyContext.fallback`;
+    the first time in a worker, that NLP is built within the trial's time), and keeps
+    that solve's outcome, even a non-finite one.
     ``budget.wall_time_s`` bounds the whole trial: each solve gets what is left.
     The outcome keeps the last solve's solution, and the iterations and seconds of all.
 
@@ -371,7 +373,10 @@ def run_trial(
         solution = attempt(context.cold_guess, False)
     solved_on = context
     fallback = context.fallback
-    if fallback is not None and (solution is None or not solution.success) and not over_time():
+    # Where cot does not weigh, the epigraph's slacks are inert: the counterpart's NLP
+    # is the same but for them, and would fail alike.
+    failed = solution is None or not solution.success
+    if fallback is not None and weights.get("cot", 0.0) > 0 and failed and not over_time():
         log.info(
             "the epigraph cot ended with %s cold; solving its smoothed counterpart",
             "a non-finite point" if solution is None else solution.status,

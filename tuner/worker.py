@@ -177,11 +177,19 @@ def ensure_references(study: optuna.Study, context: StudyContext) -> dict[str, f
                     "criteria": dict(solution.criteria),
                     "regularisation": solution.regularisation,
                     "artifact_id": artifact,
-                    "nlp": context.nlp,
+                    # The NLP that solved it: the smoothed counterpart's, where an
+                    # epigraph cot failed, warm-starts no epigraph trial.
+                    "nlp": outcome.nlp,
                     "success": True,
                 }
             )
     scales, caveats = scales_from(definition, references)
+    caveats += [
+        f"the {r['label']} reference solve was solved by the smoothed counterpart of its "
+        "epigraph cot: its normalising values are that model's optimum"
+        for r in records
+        if r["nlp"] != context.nlp
+    ]
     for caveat in caveats:
         log.warning("normalisation: %s", caveat)
     # Another worker may have stored them meanwhile: the first stored values win, so

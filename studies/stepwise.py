@@ -108,7 +108,8 @@ class Result:
     criteria : every criterion's value in this gait.
     gait : stride length [m], stance fraction, speed [m/s].
     iterations, wall_time_s : IPOPT iterations and seconds of the trial.
-    start : ``cold`` or the trial it was warm-started from.
+    start : ``cold``, or how it started from which trial (``warm from #3``; the kinds
+        of :data:`tuner.storage.TRIAL_STARTS`).
     """
 
     label: str
@@ -161,7 +162,6 @@ def result_of(trial: FrozenTrial, step: int) -> Result:
     attrs = trial.user_attrs
     walks = FailureClass(int(attrs["failure_class"])) is FailureClass.WALKS
     source = attrs.get("warm_start/source_trial")
-    used = attrs.get("warm_start/used")
     return Result(
         label=str(attrs["stepwise/label"]),
         step=step,
@@ -180,13 +180,7 @@ def result_of(trial: FrozenTrial, step: int) -> Result:
         gait=storage.prefixed(attrs, "gait/"),
         iterations=int(attrs.get("solver/iterations", 0)),
         wall_time_s=float(attrs.get("solver/wall_time_s", 0.0)),
-        start=(
-            "cold"
-            if source is None
-            else f"warm from #{int(source)}"
-            if used
-            else f"cold (warm from #{int(source)} failed)"
-        ),
+        start="cold" if source is None else f"{storage.trial_start(attrs)} from #{int(source)}",
     )
 
 

@@ -365,11 +365,15 @@ def test_solve_statistics_split_cold_and_warm_starts() -> None:
     study = optuna.create_study()
     solves = [(False, 400, 20.0), (False, 600, 40.0), (True, 10, 0.5), (True, 30, 1.5)]
     solves += [(True, 20, 1.0), (True, 200, 9.0), (True, 12, 0.6), (None, 900, 45.0)]
+    # From a source's gait without its multipliers: cold from that gait.
+    solves += [("gait", 250, 11.0), ("gait", 350, 13.0)]
     for used, iterations, seconds in solves:
         trial = study.ask()
         # None: a warm start attempted, not used (a cold solve followed it).
         trial.set_user_attr("warm_start/attempted", used is not False)
         trial.set_user_attr("warm_start/used", bool(used))
+        if used == "gait":
+            trial.set_user_attr("warm_start/multipliers", 0)
         trial.set_user_attr("solver/iterations", iterations)
         trial.set_user_attr("solver/wall_time_s", seconds)
         study.tell(trial, 0.5)
@@ -395,6 +399,9 @@ def test_solve_statistics_split_cold_and_warm_starts() -> None:
         "p90_s": 45.0,
         "max_s": 45.0,
     }
+    gait = stats["gait"]
+    assert (gait["solves"], gait["median_iterations"], gait["max_s"]) == (2, 300, 13.0)
+    assert "gait→cold" not in stats
 
 
 STUDIES = Path(__file__).resolve().parents[1] / "studies"

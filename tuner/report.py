@@ -88,6 +88,10 @@ def resolve_rows(
                     "stored_objective": stored,
                     "objective": outcome.solution.objective if outcome.solution else math.nan,
                     "iterations": outcome.iterations,
+                    # Whether the start's multipliers served, and whether the epigraph's
+                    # smoothed counterpart solved it (its objective is that NLP's).
+                    "multipliers": int(outcome.warm_multipliers),
+                    "fallback": int(outcome.fallback_used),
                     **{f"weight/{k}": w for k, w in outcome.weights.items()},
                 }
             )

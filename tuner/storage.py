@@ -595,16 +595,20 @@ def trials_by_class(study: optuna.Study) -> dict[str, int]:
     return out
 
 
-#: How a trial's solve started: cold, warm (the warm start used), or a warm start that
-#: failed and was followed by a cold solve.
-TRIAL_STARTS = ("cold", "warm", "warm→cold")
+#: How a trial's solve started: cold, warm (the warm start used), a warm start that
+#: failed and was followed by a cold solve, or the same two from a source's gait without
+#: its multipliers (a cold solve from that gait, with the cold budget:
+#: ``warm_start/multipliers`` 0).
+TRIAL_STARTS = ("cold", "warm", "warm→cold", "gait", "gait→cold")
 
 
 def trial_start(attrs: Mapping[str, Any]) -> str:
-    """The :data:`TRIAL_STARTS` entry of a trial, from its user attributes."""
+    """The :data:`TRIAL_STARTS` entry of a trial, from its user attributes (a trial
+    recorded before ``warm_start/multipliers`` counts as one with them)."""
     if not attrs.get("warm_start/attempted"):
         return "cold"
-    return "warm" if attrs.get("warm_start/used") else "warm→cold"
+    kind = "gait" if attrs.get("warm_start/multipliers", 1) == 0 else "warm"
+    return kind if attrs.get("warm_start/used") else f"{kind}→cold"
 
 
 def solve_statistics(study: optuna.Study) -> dict[str, dict[str, float]]:

@@ -22,6 +22,7 @@ from solver.problem import (
 )
 from solver.solution import GaitSolution
 from solver.solving import epigraph_constraints, epigraph_floor, evaluate_points
+from tuner.definition import StudyDefinition
 
 EPIGRAPH = "bhargava2004_epigraph"
 PLAIN = "bhargava2004"
@@ -184,23 +185,29 @@ def test_a_solve_without_cot_warm_from_one_with_it_drops_the_slacks_multipliers(
     assert solved.success, solved.diagnosis()
 
 
+def epigraph_study(name: str, **changes: object) -> StudyDefinition:
+    """A coarse two-criterion study with the epigraph cot and no normalisation."""
+    from tuner.definition import parse_definition
+
+    return parse_definition(
+        {
+            "name": name,
+            "criteria": ["cot", "muscle_activity"],
+            "mesh": 15,
+            "metabolic_model": EPIGRAPH,
+            "normalisation": "none",
+            **changes,
+        }
+    )
+
+
 def test_a_trial_warm_from_a_gait_without_cot_gets_the_cold_budget() -> None:
     """Its slacks carry no multipliers, so the solve starts cold from the source's gait:
     under the warm budget (here one iteration) it would fail and be solved again from the
     reference walk, the source's gait lost."""
-    from tuner.definition import parse_definition
     from tuner.objective import WarmStart, build_context, run_trial
 
-    definition = parse_definition(
-        {
-            "name": "epigraph-warm",
-            "criteria": ["cot", "muscle_activity"],
-            "mesh": 15,
-            "metabolic_model": "bhargava2004_epigraph",
-            "normalisation": "none",
-            "budget": {"warm_iterations": 1},
-        }
-    )
+    definition = epigraph_study("epigraph-warm", budget={"warm_iterations": 1})
     context = build_context(definition, {"cot": 1.0, "muscle_activity": 1.0})
     source = run_trial(context, {"muscle_activity": 1.0})
     assert source.solution is not None and source.solution.success
@@ -222,15 +229,7 @@ def test_a_trial_whose_epigraph_fails_solves_the_smoothed_counterpart(
     from tuner import objective
     from tuner.definition import parse_definition
 
-    definition = parse_definition(
-        {
-            "name": "epigraph-fallback",
-            "criteria": ["cot", "muscle_activity"],
-            "mesh": 15,
-            "metabolic_model": "bhargava2004_epigraph",
-            "normalisation": "none",
-        }
-    )
+    definition = epigraph_study("epigraph-fallback")
     context = objective.build_context(definition, {"cot": 1.0, "muscle_activity": 1.0})
     assert context.fallback is not None
     assert context.fallback.config.metabolic_model == PLAIN

@@ -35,6 +35,7 @@ from solver.problem import (
     NonFiniteSolutionError,
     ProblemConfig,
     config_dict,
+    epigraph_weighs,
     get_problem,
     solve,
     takes_multipliers,
@@ -376,7 +377,8 @@ def run_trial(
     # Where cot does not weigh, the epigraph's slacks are inert: the counterpart's NLP
     # is the same but for them, and would fail alike.
     failed = solution is None or not solution.success
-    if fallback is not None and weights.get("cot", 0.0) > 0 and failed and not over_time():
+    weighs = epigraph_weighs(context.problem, weights)
+    if fallback is not None and weighs and failed and not over_time():
         log.info(
             "the epigraph cot ended with %s cold; solving its smoothed counterpart",
             "a non-finite point" if solution is None else solution.status,

@@ -39,8 +39,11 @@ from tuner.inner import targets
 from tuner.normative import load_normative
 
 #: An iteration line of IPOPT's log: its number (``r`` in the restoration phase), then
-#: objective, inf_pr, inf_du, lg(μ), ‖d‖, lg(δ_w) (``-`` for none), α_du, α_pr, ls.
-ITERATION = re.compile(r"^\s*(\d+)(r?)\s+\S+\s+\S+\s+\S+\s+\S+\s+\S+\s+(\S+)\s+\S+\s+\S+\s+\d+\s*$")
+#: objective, inf_pr, inf_du, lg(μ), ‖d‖, lg(δ_w) (``-`` for none), α_du, α_pr, ls, and
+#: at the detailed print levels the line search's codes.
+ITERATION = re.compile(
+    r"^\s*(\d+)(r?)\s+\S+\s+\S+\s+\S+\s+\S+\s+\S+\s+(\S+)\s+\S+\s+\S+\s+\d+(\s.*)?$"
+)
 FACTORISATIONS = re.compile(r"Number of trial factorizations performed:\s*(\d+)")
 #: IPOPT's timing statistics [s of CPU] kept, by the name it prints.
 TIMINGS = {
@@ -57,7 +60,7 @@ def read_log(text: str) -> dict[str, Any]:
 
     Returns
     -------
-    ``iterations`` (iteration lines, restoration included), ``perturbed`` (those with
+    ``iterations`` (IPOPT's, restoration included), ``perturbed`` (those with
     δ_w > 0), ``factorisations`` (trial factorisations in all), ``histogram`` (iterations
     by their count of trial factorisations) and ``timings_s`` (:data:`TIMINGS`, CPU s).
 
@@ -76,7 +79,8 @@ def read_log(text: str) -> dict[str, Any]:
         if found:
             timings[key] = float(found.group(1))
     return {
-        "iterations": len(lines),
+        # Line 0 is the starting point.
+        "iterations": len(lines) - 1,
         "perturbed": sum(m.group(3) != "-" for m in lines),
         "factorisations": sum(counts),
         "histogram": dict(sorted(Counter(counts).items())),

@@ -5,14 +5,16 @@
 
 1. Throughput: the same 5-criterion study (TPE, seed 0) with 1 and with 2 workers on a
    fresh SQLite file, ``--short`` trials each: completed trials per hour of wall time,
-   after the study's reference solve.
+   after the study's reference solve; trials by how their solve started
+   (``tuner.storage.TRIAL_STARTS``) and how many the smoothed fallback solved.
 2. Warm starts: ``--cold`` of the 2-worker study's trials solved again cold from the
    reference walk, side by side in one process: median wall time and iterations, warm
-   (as the study ran them) against cold, and the share saved.
+   (as the study ran them) against cold, and the share saved; each row with its trial's
+   start and whether the trial, or its cold re-solve, took the smoothed fallback.
 3. Memory: each worker's peak RSS after each of its trials (``worker/peak_rss_mib``):
    first, last and the largest step between consecutive trials.
 4. The full study: ``--trials`` trials (the issue's 200) of the 5 criteria with 2 workers:
-   wall time, trials by class, best overall R² and RMSE.
+   wall time, trials by class and by start, best overall R² and RMSE.
 
 Every run uses `gaittune tune` as a user would (real worker processes). Figures are for
 this machine at the time; compare peers (a commit, a machine) by running this script on
@@ -93,6 +95,16 @@ def memory(trials: list[optuna.trial.FrozenTrial]) -> dict[str, Any]:
     }
 
 
+def starts(trials: list[optuna.trial.FrozenTrial]) -> dict[str, int]:
+    """Trials by how their solve started (:data:`tuner.storage.TRIAL_STARTS`), and how
+    many of them the smoothed fallback solved."""
+    out = dict.fromkeys(storage.TRIAL_STARTS, 0)
+    for t in trials:
+        out[storage.trial_start(t.user_attrs)] += 1
+    out["fallback"] = sum(bool(t.user_attrs.get("solver/fallback", 0)) for t in trials)
+    return out
+
+
 def classes(trials: list[optuna.trial.FrozenTrial]) -> dict[str, int]:
     out = {f.name: 0 for f in FailureClass}
     for t in trials:
@@ -126,6 +138,11 @@ def cold_comparison(url: str, name: str, n: int) -> dict[str, Any]:
             {
                 "trial": t.number,
                 "warm_attempted": t.user_attrs["warm_start/attempted"],
+                # How the trial's own solve started (cold, warm, gait, … →cold) and
+                # whether it, or its cold re-solve, took the smoothed fallback.
+                "start": storage.trial_start(t.user_attrs),
+                "fallback": bool(t.user_attrs.get("solver/fallback", 0)),
+                "cold_fallback": cold.fallback_used,
                 "warm_s": t.user_attrs["solver/wall_time_s"],
                 "warm_iterations": t.user_attrs["solver/iterations"],
                 "cold_s": cold.wall_time_s,
@@ -170,6 +187,7 @@ def main(argv: list[str] | None = None) -> int:
                 "wall_s": wall,
                 "trials_per_hour": 3600.0 * len(trials) / wall,
                 "classes": classes(trials),
+                "starts": starts(trials),
                 "memory": memory(trials),
             }
             print(json.dumps({f"{workers} worker(s)": throughput[workers]}, indent=1), flush=True)
@@ -191,6 +209,7 @@ def main(argv: list[str] | None = None) -> int:
             "wall_s": wall,
             "wall_min": wall / 60.0,
             "classes": classes(trials),
+            "starts": starts(trials),
             "best": best(trials),
             "memory": memory(trials),
         }

@@ -214,6 +214,40 @@ def test_best_candidate_ranks_in_the_new_weights_units() -> None:
     assert best_candidate([], new) is None
 
 
+def test_candidates_are_the_converged_solves_of_the_study_nlp() -> None:
+    """A warm start's pool: only trials whose stored NLP is the study's and whose solve
+    converged, with their solution stored. A trial that fell back to the smoothed
+    counterpart records that NLP, so an epigraph study never starts from its gait."""
+    import json
+
+    import optuna
+    from optuna.trial import TrialState, create_trial
+
+    from solver.criteria import CRITERIA
+    from tuner.storage import NLP_ATTR, SOLUTION_FILE, candidates
+
+    study = optuna.create_study()
+
+    def add(nlp: str, success: int, solution: bool = True) -> None:
+        system = {NLP_ATTR: nlp}
+        if solution:
+            meta = json.dumps({"filename": SOLUTION_FILE, "artifact_id": f"a{len(study.trials)}"})
+            system[f"artifacts:a{len(study.trials)}"] = meta
+        attrs = {f"criterion/{k}": 1.0 for k in CRITERIA}
+        attrs.update({"solver/success": success, "solver_weight/cot": 1.0, "regularisation": 0.1})
+        study.add_trial(create_trial(value=0.5, user_attrs=attrs, system_attrs=system))
+
+    add("epigraph-nlp", 1)  # 0: kept
+    add("smoothed-nlp", 1)  # 1: the smoothed fallback's solve
+    add("epigraph-nlp", 0)  # 2: did not converge
+    add("epigraph-nlp", 1, solution=False)  # 3: nothing to start from
+    add("epigraph-nlp", 1)  # 4: kept
+    study.add_trial(create_trial(state=TrialState.FAIL, system_attrs={NLP_ATTR: "epigraph-nlp"}))
+    assert [c.source_trial for c in candidates(study, "epigraph-nlp")] == [0, 4]
+    assert [c.artifact_id for c in candidates(study, "epigraph-nlp")] == ["a0", "a4"]
+    assert [c.source_trial for c in candidates(study, "smoothed-nlp")] == [1]
+
+
 def test_objective_values_and_penalties() -> None:
     assert objective_values("r2", None) == (PENALTY["r2"],)
     assert objective_values("both", None) == (PENALTY["r2"], PENALTY["rmse"])

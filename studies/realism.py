@@ -13,7 +13,10 @@ knee_ligament 0.25 absolute) under three normalisations:
   the criterion's floor.
 
 Further weight vectors (normalised like ``cot_walk``) are given with ``--hand``. Every
-solve starts cold from the reference walk, as a tuner's cold trial does. Prints, for each,
+solve starts cold from the reference walk, as a tuner's cold trial does; with
+``--starts`` the ``cot_walk`` combination is solved again from each single criterion's
+walk and the tracking walk (warm, with their multipliers, as a trial from them would be),
+so that its optima can be compared by their objective. Prints, for each,
 R² per category, overall R² and RMSE [SD], the vertical GRF peak and the braking peak
 [BW], stance, stride, the coordinates at their bounds, iterations and wall time; writes
 them as JSON (``--json``) with the commit, and the best-scoring paper combination's gait
@@ -37,7 +40,7 @@ from solver.criteria import CRITERIA
 from tuner.definition import MODELS, StudyDefinition, parse_definition
 from tuner.evaluation import plot_evaluation
 from tuner.inner import parse_weights
-from tuner.objective import StudyContext, TrialOutcome, build_context, run_trial
+from tuner.objective import StudyContext, TrialOutcome, WarmStart, build_context, run_trial
 
 SINGLE = ("cot", "muscle_activity", "head_stability", "impact")
 #: Veerkamp et al. 2021 (J Biomech), Table 3: the final weights of the normalised criteria.
@@ -78,6 +81,7 @@ def record(label: str, outcome: TrialOutcome) -> dict[str, Any]:
     }
     if s is not None:
         row.update(
+            objective=s.objective,
             criteria=dict(s.criteria),
             grf_vertical_peak_bw=vertical_grf_peak_bw(s.cycle),
             grf_braking_peak_bw=braking_grf_peak_bw(s.cycle),
@@ -98,7 +102,8 @@ def record(label: str, outcome: TrialOutcome) -> dict[str, Any]:
         f"{label:<28} {outcome.status:<22} it {outcome.iterations:5d} {outcome.wall_time_s:6.1f} s"
         f"  R² {row.get('r2_overall', float('nan')):5.2f} RMSE "
         f"{row.get('rmse_sd_overall', float('nan')):5.2f}  vGRF "
-        f"{row.get('grf_vertical_peak_bw', float('nan')):4.2f} BW  {cats}",
+        f"{row.get('grf_vertical_peak_bw', float('nan')):4.2f} BW  {cats}"
+        f"  J {row.get('objective', float('nan')):.6g}",
         flush=True,
     )
     if row.get("at_bounds"):
@@ -146,6 +151,11 @@ def main(argv: list[str] | None = None) -> int:
         choices=get_args(StudyDefinition.model_fields["metabolic_model"].annotation),
         help="how cot enters the NLP (a study's metabolic_model; default %(default)s)",
     )
+    parser.add_argument(
+        "--starts",
+        action="store_true",
+        help="also solve Table 3 / cot_walk from each single criterion's walk",
+    )
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--figure", type=Path, default=None)
     args = parser.parse_args(argv)
@@ -155,11 +165,11 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[dict[str, Any]] = []
     solved: dict[str, TrialOutcome] = {}
     for key in (*SINGLE, "tracking"):
-        solved[key] = run_trial(ctx, {key: 1.0})
-        rows.append(record(f"alone {key}", solved[key]))
+        solved[f"alone {key}"] = run_trial(ctx, {key: 1.0})
+        rows.append(record(f"alone {key}", solved[f"alone {key}"]))
 
-    def criteria_of(label: str) -> dict[str, float]:
-        s = solved[label].solution
+    def criteria_of(key: str) -> dict[str, float]:
+        s = solved[f"alone {key}"].solution
         return dict(s.criteria) if s is not None else dict.fromkeys(CRITERIA, float("nan"))
 
     scales = {
@@ -181,6 +191,13 @@ def main(argv: list[str] | None = None) -> int:
         metrics = solved[label].metrics
         if metrics is not None and (best is None or metrics.r2_overall > best[0]):
             best = (metrics.r2_overall, label)
+        if name == "cot_walk" and args.starts:
+            for key in (*SINGLE, "tracking"):
+                source = solved[f"alone {key}"].solution
+                if source is not None and source.success:
+                    start = f"{label} from {key}"
+                    solved[start] = run_trial(ctx, weights, WarmStart(source, None))
+                    rows.append(record(start, solved[start]))
     for i, hand in enumerate(args.hand):
         label = f"hand {i} / cot_walk"
         solved[label] = run_trial(ctx, normalised_weights(hand, scales["cot_walk"], None))

@@ -14,13 +14,24 @@ If ``tracking`` (a least-squares objective) needs the perturbation as often as `
 the indefinite curvature comes from the constraints (the skeleton, the muscles, the
 contact), not from ``cot``'s metabolic model or its per-distance normalisation.
 
+Then ``cot`` alone with the half-cycle's duration fixed at the start's (the reference
+walk's): its division by the stride length is then by a constant, so the iterations from
+the same point show the per-distance normalisation's share. With ``--shifts``, ``cot``
+alone is solved again with a constant δ̄ · λ_f · I added to the Hessian of the
+Lagrangian (λ_f: IPOPT's objective factor, 0 in its restoration phase) for each δ̄: the
+KKT conditions, and so the optima, are the same, but the first trial factorisation of an
+iteration is the shifted one, so it fails less often — at the cost of a step further
+from Newton's.
+
     python studies/inertia.py --mesh 50 --metabolic bhargava2004_epigraph \\
-        --json studies/results/inertia.json
+        --shifts 1e-5,1e-4,1e-3 --json studies/results/inertia_epigraph.json
+    python studies/inertia.py --mesh 50 --json studies/results/inertia_smoothed.json
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import re
 import sys
 import tempfile
@@ -29,12 +40,14 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+import casadi as ca
 from benchmark_inner import TABLE3, TABLE3_KNEE_LIGAMENT
 from provenance import git_commit, header, write_summary
 
 from solver import guess as guesses
+from solver.layout import DURATION
 from solver.metabolics import METABOLIC_MODELS
-from solver.problem import ProblemConfig, get_problem, solve
+from solver.problem import BuiltProblem, ProblemConfig, get_problem, solve
 from tuner.inner import targets
 from tuner.normative import load_normative
 
@@ -88,6 +101,19 @@ def read_log(text: str) -> dict[str, Any]:
     }
 
 
+def shifted(problem: BuiltProblem, shift: float) -> ca.Function:
+    """The problem's ``hess_lag`` with δ̄ · λ_f · I added (upper triangle, as IPOPT takes
+    it); ``shift`` δ̄ in the NLP's scaled variables."""
+    hess = problem.derivatives["hess_lag"]
+    x, p, lam_f, lam_g = (
+        ca.MX.sym(hess.name_in(i), hess.sparsity_in(i)) for i in range(hess.n_in())
+    )
+    h = hess(x, p, lam_f, lam_g) + lam_f * shift * ca.MX.eye(problem.lbx.size)
+    return ca.Function(
+        hess.name(), [x, p, lam_f, lam_g], [ca.triu(h)], hess.name_in(), hess.name_out()
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -100,6 +126,12 @@ def main(argv: list[str] | None = None) -> int:
         choices=sorted(METABOLIC_MODELS),
         help="cot's metabolic model (default: %(default)s)",
     )
+    parser.add_argument(
+        "--shifts",
+        type=lambda text: [float(v) for v in text.split(",")],
+        default=[],
+        help="comma-separated Hessian shifts δ̄ for cot alone, e.g. 1e-5,1e-4,1e-3",
+    )
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
 
@@ -108,7 +140,12 @@ def main(argv: list[str] | None = None) -> int:
     rows: dict[str, dict[str, Any]] = {}
     with tempfile.TemporaryDirectory() as tmp:
 
-        def solve_logged(label: str, weights: dict[str, float]) -> dict[str, float]:
+        def solve_logged(
+            label: str,
+            weights: dict[str, float],
+            shift: float = 0.0,
+            duration_s: float | None = None,
+        ) -> dict[str, float]:
             log = Path(tmp) / f"{len(rows)}.txt"
             problem = get_problem(
                 ProblemConfig(
@@ -123,12 +160,27 @@ def main(argv: list[str] | None = None) -> int:
                     ),
                 )
             )
+            if shift:
+                problem = dataclasses.replace(
+                    problem,
+                    derivatives={**problem.derivatives, "hess_lag": shifted(problem, shift)},
+                    _solvers={},
+                )
+            if duration_s is not None:
+                at = problem.layout.head_names.index(DURATION)
+                lbx, ubx = problem.lbx.copy(), problem.ubx.copy()
+                lbx[at] = ubx[at] = duration_s
+                problem = dataclasses.replace(problem, lbx=lbx, ubx=ubx)
             mean, weight = targets(problem, normative)
             guess = guesses.from_reference(problem, args.speed)
             t0 = time.perf_counter()
             s = solve(problem, weights, guess, args.speed, mean, weight)
             row = {
                 "weights": weights,
+                "hessian_shift": shift,
+                "duration_fixed": duration_s is not None,
+                "start_duration_s": guess.duration_s,
+                "duration_s": float(problem.layout.duration(s.variables)),
                 "status": s.status,
                 "success": s.success,
                 "objective": s.objective,
@@ -154,6 +206,11 @@ def main(argv: list[str] | None = None) -> int:
             solve_logged(key, {key: 1.0})
         table3 = {k: w / cot_walk[k] for k, w in TABLE3.items()}
         solve_logged("table 3 / cot_walk", {**table3, "knee_ligament": TABLE3_KNEE_LIGAMENT})
+        for shift in args.shifts:
+            solve_logged(f"cot, shift {shift:g}", {"cot": 1.0}, shift)
+        # The per-distance normalisation's share: T fixed at the start's, so that cot's
+        # division by the stride is by a constant and the start is the same point.
+        solve_logged("cot, T fixed", {"cot": 1.0}, duration_s=rows["cot"]["start_duration_s"])
 
     summary = {
         **header(commit),

@@ -95,14 +95,14 @@ def memory(trials: list[optuna.trial.FrozenTrial]) -> dict[str, Any]:
     }
 
 
-def starts(trials: list[optuna.trial.FrozenTrial]) -> dict[str, int]:
-    """Trials by how their solve started (:data:`tuner.storage.TRIAL_STARTS`), and how
-    many of them the smoothed fallback solved."""
-    out = dict.fromkeys(storage.TRIAL_STARTS, 0)
+def starts(trials: list[optuna.trial.FrozenTrial]) -> dict[str, Any]:
+    """Trials by how their solve started (:data:`tuner.storage.TRIAL_STARTS`, summing to
+    the trials) and, apart, how many the smoothed fallback solved."""
+    by_start = dict.fromkeys(storage.TRIAL_STARTS, 0)
     for t in trials:
-        out[storage.trial_start(t.user_attrs)] += 1
-    out["fallback"] = sum(bool(t.user_attrs.get("solver/fallback", 0)) for t in trials)
-    return out
+        by_start[storage.trial_start(t.user_attrs)] += 1
+    fallback = sum(bool(t.user_attrs.get("solver/fallback", 0)) for t in trials)
+    return {"by_start": by_start, "fallback": fallback}
 
 
 def classes(trials: list[optuna.trial.FrozenTrial]) -> dict[str, int]:

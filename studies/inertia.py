@@ -18,10 +18,11 @@ Then ``cot`` alone with the half-cycle's duration fixed at the start's (the refe
 walk's): its division by the stride length is then by a constant, so the iterations from
 the same point show the per-distance normalisation's share. With ``--shifts``, ``cot``
 alone is solved again with a constant δ̄ · λ_f · I added to the Hessian of the
-Lagrangian (λ_f: IPOPT's objective factor, 0 in its restoration phase) for each δ̄: the
-KKT conditions, and so the optima, are the same, but the first trial factorisation of an
-iteration is the shifted one, so it fails less often — at the cost of a step further
-from Newton's.
+Lagrangian (λ_f: IPOPT's objective factor, its objective scaling included, 0 in its
+restoration phase) for each δ̄: the KKT conditions are the same (the solves may end at
+other, nearby optima), but the first trial factorisation of an iteration is the shifted
+one, which a large enough δ̄ makes fail less often — at the cost of a step further from
+Newton's.
 
     python studies/inertia.py --mesh 50 --metabolic bhargava2004_epigraph \\
         --shifts 1e-5,1e-4,1e-3 --json studies/results/inertia_epigraph.json
@@ -55,10 +56,13 @@ from tuner.normative import load_normative
 #: objective, inf_pr, inf_du, lg(μ), ‖d‖, lg(δ_w) (``-`` for none), α_du, α_pr, ls, and
 #: at the detailed print levels the line search's codes.
 ITERATION = re.compile(
-    r"^\s*(\d+)(r?)\s+\S+\s+\S+\s+\S+\s+\S+\s+\S+\s+(\S+)\s+\S+\s+\S+\s+\d+(\s.*)?$"
+    # IPOPT prints ``%4d%c%14.7e`` (no space after an ``r`` before a negative objective)
+    # and ``α_pr`` with its code letter straight before ``%3d`` ls.
+    r"^\s*(\d+)(r?)\s*\S+\s+\S+\s+\S+\s+\S+\s+\S+\s+(\S+)\s+\S+\s+\S+?\s*\d+(\s.*)?$"
 )
 FACTORISATIONS = re.compile(r"Number of trial factorizations performed:\s*(\d+)")
-#: IPOPT's timing statistics [s of CPU] kept, by the name it prints.
+#: IPOPT's timing statistics [s of CPU] kept, by the name it prints: the whole run, the
+#: NLP's functions, the linear solves (factorisations and back-solves) and the back-solves.
 TIMINGS = {
     "total": "OverallAlgorithm",
     "function_evaluations": "Function Evaluations",
@@ -73,9 +77,13 @@ def read_log(text: str) -> dict[str, Any]:
 
     Returns
     -------
-    ``iterations`` (IPOPT's, restoration included), ``perturbed`` (those with
-    δ_w > 0), ``factorisations`` (trial factorisations in all), ``histogram`` (iterations
-    by their count of trial factorisations) and ``timings_s`` (:data:`TIMINGS`, CPU s).
+    dict
+        ``iterations`` (the iteration lines but the start's, restoration included),
+        ``perturbed`` (iterations with δ_w > 0), ``factorisations`` (trial
+        factorisations in all), ``histogram`` (new KKT matrices by the trial
+        factorisations each took: IPOPT counts them per matrix, which the restoration
+        phase and a re-solve of a singular one add to, so their number exceeds the
+        iterations slightly) and ``timings_s`` (:data:`TIMINGS`, CPU s).
 
     Raises
     ------
@@ -187,7 +195,8 @@ def main(argv: list[str] | None = None) -> int:
                 "wall_time_s": time.perf_counter() - t0,
                 **read_log(log.read_text()),
             }
-            row["factorisations_per_iteration"] = row["factorisations"] / row["iterations"]
+            row["ipopt_iterations"] = s.iterations
+            row["factorisations_per_iteration"] = row["factorisations"] / max(row["iterations"], 1)
             rows[label] = row
             t = row["timings_s"]
             print(

@@ -15,8 +15,10 @@ knee_ligament 0.25 absolute) under three normalisations:
 Further weight vectors (normalised like ``cot_walk``) are given with ``--hand``. Every
 solve starts cold from the reference walk, as a tuner's cold trial does; with
 ``--starts`` the ``cot_walk`` combination is solved again from each single criterion's
-walk and the tracking walk (warm, with their multipliers, as a trial from them would be),
-so that its optima can be compared by their objective. Prints, for each,
+walk and the tracking walk, as a trial from them would be (warm with their multipliers
+where they serve; an epigraph ``cot``'s slacks from a walk where ``cot`` did not weigh
+carry none, so that start is cold from the walk's gait), so that its optima can be
+compared by their objective; each row says how its solve started and ended. Prints, for each,
 R² per category, overall R² and RMSE [SD], the vertical GRF peak and the braking peak
 [BW], stance, stride, the coordinates at their bounds, iterations and wall time; writes
 them as JSON (``--json``) with the commit, and the best-scoring paper combination's gait
@@ -78,6 +80,11 @@ def record(label: str, outcome: TrialOutcome) -> dict[str, Any]:
         "reasons": list(outcome.reasons),
         "iterations": outcome.iterations,
         "wall_time_s": outcome.wall_time_s,
+        "warm_attempted": outcome.warm_attempted,
+        "warm_multipliers": outcome.warm_multipliers,
+        "warm_used": outcome.warm_used,
+        "fallback_used": outcome.fallback_used,
+        "nlp": outcome.nlp,
     }
     if s is not None:
         row.update(
@@ -154,7 +161,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--starts",
         action="store_true",
-        help="also solve Table 3 / cot_walk from each single criterion's walk",
+        help="also solve Table 3 / cot_walk from each single criterion's walk and the "
+        "tracking walk",
     )
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--figure", type=Path, default=None)

@@ -215,37 +215,75 @@ def test_best_candidate_ranks_in_the_new_weights_units() -> None:
 
 
 def test_candidates_are_the_converged_solves_of_the_study_nlp() -> None:
-    """A warm start's pool: only trials whose stored NLP is the study's and whose solve
-    converged, with their solution stored. A trial that fell back to the smoothed
-    counterpart records that NLP, so an epigraph study never starts from its gait."""
+    """A warm start's pool: the study's reference solves and completed trials whose stored
+    NLP is the study's, whose solve converged, with every criterion's value and their
+    solution stored. A solve that the smoothed counterpart made stores that NLP (the
+    worker records ``outcome.nlp``), so it is not in an epigraph study's pool."""
     import json
 
     import optuna
+    from optuna.artifacts._upload import ARTIFACTS_ATTR_PREFIX
     from optuna.trial import TrialState, create_trial
 
     from solver.criteria import CRITERIA
-    from tuner.storage import NLP_ATTR, SOLUTION_FILE, candidates
+    from tuner.storage import NLP_ATTR, REFERENCES_ATTR, SOLUTION_FILE, candidates
 
     study = optuna.create_study()
 
-    def add(nlp: str, success: int, solution: bool = True) -> None:
+    def add(
+        nlp: str,
+        success: int = 1,
+        solution: bool = True,
+        state: TrialState = TrialState.COMPLETE,
+        criteria: tuple[str, ...] = CRITERIA,
+    ) -> None:
+        artifact = f"a{len(study.trials)}"
         system = {NLP_ATTR: nlp}
         if solution:
-            meta = json.dumps({"filename": SOLUTION_FILE, "artifact_id": f"a{len(study.trials)}"})
-            system[f"artifacts:a{len(study.trials)}"] = meta
-        attrs = {f"criterion/{k}": 1.0 for k in CRITERIA}
+            meta = {"filename": SOLUTION_FILE, "artifact_id": artifact}
+            system[ARTIFACTS_ATTR_PREFIX + artifact] = json.dumps(meta)
+        attrs = {f"criterion/{k}": 1.0 for k in criteria}
         attrs.update({"solver/success": success, "solver_weight/cot": 1.0, "regularisation": 0.1})
-        study.add_trial(create_trial(value=0.5, user_attrs=attrs, system_attrs=system))
+        value = 0.5 if state is TrialState.COMPLETE else None
+        study.add_trial(
+            create_trial(state=state, value=value, user_attrs=attrs, system_attrs=system)
+        )
 
-    add("epigraph-nlp", 1)  # 0: kept
-    add("smoothed-nlp", 1)  # 1: the smoothed fallback's solve
-    add("epigraph-nlp", 0)  # 2: did not converge
-    add("epigraph-nlp", 1, solution=False)  # 3: nothing to start from
-    add("epigraph-nlp", 1)  # 4: kept
-    study.add_trial(create_trial(state=TrialState.FAIL, system_attrs={NLP_ATTR: "epigraph-nlp"}))
-    assert [c.source_trial for c in candidates(study, "epigraph-nlp")] == [0, 4]
-    assert [c.artifact_id for c in candidates(study, "epigraph-nlp")] == ["a0", "a4"]
-    assert [c.source_trial for c in candidates(study, "smoothed-nlp")] == [1]
+    add("epigraph")  # 0: kept
+    add("smoothed")  # 1: the smoothed fallback's solve
+    add("epigraph", success=0)  # 2: did not converge
+    add("epigraph", solution=False)  # 3: nothing to start from
+    add("epigraph", state=TrialState.FAIL)  # 4: the trial raised
+    add("epigraph", criteria=CRITERIA[:-1])  # 5: a criterion's value missing
+    add("epigraph")  # 6: kept
+
+    def reference(label: str, nlp: str, success: bool) -> dict[str, object]:
+        return {
+            "label": label,
+            "criteria": dict.fromkeys(CRITERIA, 2.0),
+            "weights": {"cot": 1.0},
+            "regularisation": 0.2,
+            "artifact_id": f"ref-{label}",
+            "nlp": nlp,
+            "success": success,
+        }
+
+    study.set_user_attr(
+        REFERENCES_ATTR,
+        [
+            reference("cot", "epigraph", True),
+            reference("impact", "epigraph", False),
+            reference("head", "smoothed", True),
+        ],
+    )
+    pool = candidates(study, "epigraph")
+    assert [(c.source_trial, c.artifact_id) for c in pool] == [
+        (None, "ref-cot"),
+        (0, "a0"),
+        (6, "a6"),
+    ]
+    assert pool[1].criteria == dict.fromkeys(CRITERIA, 1.0) and pool[1].regularisation == 0.1
+    assert [c.source_trial for c in candidates(study, "smoothed")] == [None, 1]
 
 
 def test_objective_values_and_penalties() -> None:

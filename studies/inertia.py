@@ -12,7 +12,9 @@ evaluations, the linear solver's factorisations and back-solves, the rest).
 
 If ``tracking`` (a least-squares objective) needs the perturbation as often as ``cot``,
 the indefinite curvature comes from the constraints (the skeleton, the muscles, the
-contact), not from ``cot``'s metabolic model or its per-distance normalisation.
+contact), not from ``cot``'s metabolic model or its per-distance normalisation; both
+other criteria are solved again with the μ rule of an epigraph ``cot`` (monotone μ from
+a small value), so that the rates compare under one rule.
 
 Then ``cot`` alone with the half-cycle's duration fixed at the start's (the reference
 walk's): its division by the stride length is then by a constant, so the iterations from
@@ -49,6 +51,7 @@ from solver import guess as guesses
 from solver.layout import DURATION
 from solver.metabolics import METABOLIC_MODELS
 from solver.problem import BuiltProblem, ProblemConfig, get_problem, solve
+from solver.solving import EPIGRAPH_COMPLEMENTARITY, EPIGRAPH_MU_INIT
 from tuner.inner import targets
 from tuner.normative import load_normative
 
@@ -61,6 +64,14 @@ ITERATION = re.compile(
     r"^\s*(\d+)(r?)\s*\S+\s+\S+\s+\S+\s+\S+\s+\S+\s+(\S+)\s+\S+\s+\S+?\s*\d+(\s.*)?$"
 )
 FACTORISATIONS = re.compile(r"Number of trial factorizations performed:\s*(\d+)")
+#: The IPOPT options of a cold solve where an epigraph ``cot`` weighs
+#: (:meth:`solver.problem.BuiltProblem.solver`), for criteria solved without them.
+COT_MU: tuple[tuple[str, str | float | int], ...] = (
+    ("mu_strategy", "monotone"),
+    ("mu_init", EPIGRAPH_MU_INIT["adaptive"]),
+    ("compl_inf_tol", EPIGRAPH_COMPLEMENTARITY),
+    ("bound_mult_init_method", "mu-based"),
+)
 #: IPOPT's timing statistics [s of CPU] kept, by the name it prints: the whole run, the
 #: NLP's functions, the linear solves (factorisations and back-solves) and the back-solves.
 TIMINGS = {
@@ -153,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
             weights: dict[str, float],
             shift: float = 0.0,
             duration_s: float | None = None,
+            ipopt: tuple[tuple[str, str | float | int], ...] = (),
         ) -> dict[str, float]:
             log = Path(tmp) / f"{len(rows)}.txt"
             problem = get_problem(
@@ -165,6 +177,7 @@ def main(argv: list[str] | None = None) -> int:
                         ("output_file", str(log)),
                         ("file_print_level", 6),
                         ("print_timing_statistics", "yes"),
+                        *ipopt,
                     ),
                 )
             )
@@ -213,6 +226,9 @@ def main(argv: list[str] | None = None) -> int:
         cot_walk = solve_logged("cot", {"cot": 1.0})
         for key in ("muscle_activity", "tracking"):
             solve_logged(key, {key: 1.0})
+            # With the μ rule of a solve where an epigraph cot weighs, so that the rate
+            # compares with cot's whatever the metabolic model.
+            solve_logged(f"{key}, cot's μ", {key: 1.0}, ipopt=COT_MU)
         table3 = {k: w / cot_walk[k] for k, w in TABLE3.items()}
         solve_logged("table 3 / cot_walk", {**table3, "knee_ligament": TABLE3_KNEE_LIGAMENT})
         for shift in args.shifts:

@@ -225,6 +225,16 @@ def moco_comparison(mesh: int) -> dict[str, Any]:
     return result
 
 
+def add_metabolic_argument(parser: argparse.ArgumentParser) -> None:
+    """``--metabolic``: ``cot``'s metabolic model, the solver's default unless given."""
+    parser.add_argument(
+        "--metabolic",
+        default=ProblemConfig().metabolic_model,
+        choices=sorted(METABOLIC_MODELS),
+        help="cot's metabolic model (default: %(default)s)",
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -247,12 +257,7 @@ def main(argv: list[str] | None = None) -> int:
         help="also solve Moco's 2-D predictive walking problem (needs the opensim extra; ~1 h)",
     )
     parser.add_argument("--only-moco", action="store_true", help="just the Moco comparison")
-    parser.add_argument(
-        "--metabolic",
-        default=ProblemConfig().metabolic_model,
-        choices=sorted(METABOLIC_MODELS),
-        help="cot's metabolic model (default: %(default)s)",
-    )
+    add_metabolic_argument(parser)
     parser.add_argument(
         "--warm-to-polish",
         action="store_true",

@@ -44,12 +44,12 @@ from pathlib import Path
 from typing import Any
 
 import casadi as ca
-from benchmark_inner import TABLE3, TABLE3_KNEE_LIGAMENT
+from benchmark_inner import TABLE3, TABLE3_KNEE_LIGAMENT, add_metabolic_argument
 from provenance import git_commit, header, write_summary
 
 from solver import guess as guesses
+from solver.bounds import check_speed
 from solver.layout import DURATION
-from solver.metabolics import METABOLIC_MODELS
 from solver.problem import BuiltProblem, ProblemConfig, get_problem, solve
 from solver.solving import EPIGRAPH_COMPLEMENTARITY, EPIGRAPH_MU_INIT
 from tuner.inner import targets
@@ -133,29 +133,46 @@ def shifted(problem: BuiltProblem, shift: float) -> ca.Function:
     )
 
 
+def shifts(text: str) -> list[float]:
+    """``--shifts``: comma-separated Hessian shifts δ̄ ≥ 0."""
+    values = [float(v) for v in text.split(",")]
+    if any(not v >= 0 for v in values):
+        raise ValueError(text)
+    return values
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--mesh", type=int, default=50)
     parser.add_argument("--speed", type=float, default=1.26, help="imposed speed [m/s]")
-    parser.add_argument(
-        "--metabolic",
-        default=ProblemConfig().metabolic_model,
-        choices=sorted(METABOLIC_MODELS),
-        help="cot's metabolic model (default: %(default)s)",
-    )
+    add_metabolic_argument(parser)
     parser.add_argument(
         "--shifts",
-        type=lambda text: [float(v) for v in text.split(",")],
+        type=shifts,
         default=[],
         help="comma-separated Hessian shifts δ̄ for cot alone, e.g. 1e-5,1e-4,1e-3",
     )
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
+    try:
+        speed = check_speed(args.speed)
+        config = ProblemConfig(
+            intervals=args.mesh,
+            metabolic_model=args.metabolic,
+            polish_tolerance=None,
+            retry=False,
+        )
+    except ValueError as exc:
+        parser.error(str(exc))
 
     commit = git_commit()
-    normative = load_normative()
+    # One NLP for every solve (the variants differ in IPOPT's options): its targets and
+    # start are computed once.
+    base = get_problem(config)
+    mean, weight = targets(base, load_normative())
+    guess = guesses.from_reference(base, speed)
     rows: dict[str, dict[str, Any]] = {}
     with tempfile.TemporaryDirectory() as tmp:
 
@@ -168,11 +185,8 @@ def main(argv: list[str] | None = None) -> int:
         ) -> dict[str, float]:
             log = Path(tmp) / f"{len(rows)}.txt"
             problem = get_problem(
-                ProblemConfig(
-                    intervals=args.mesh,
-                    metabolic_model=args.metabolic,
-                    polish_tolerance=None,
-                    retry=False,
+                dataclasses.replace(
+                    config,
                     ipopt_options=(
                         ("output_file", str(log)),
                         ("file_print_level", 6),
@@ -192,10 +206,8 @@ def main(argv: list[str] | None = None) -> int:
                 lbx, ubx = problem.lbx.copy(), problem.ubx.copy()
                 lbx[at] = ubx[at] = duration_s
                 problem = dataclasses.replace(problem, lbx=lbx, ubx=ubx)
-            mean, weight = targets(problem, normative)
-            guess = guesses.from_reference(problem, args.speed)
             t0 = time.perf_counter()
-            s = solve(problem, weights, guess, args.speed, mean, weight)
+            s = solve(problem, weights, guess, speed, mean, weight)
             row = {
                 "weights": weights,
                 "hessian_shift": shift,
@@ -240,7 +252,7 @@ def main(argv: list[str] | None = None) -> int:
     summary = {
         **header(commit),
         "mesh": args.mesh,
-        "speed_m_s": args.speed,
+        "speed_m_s": speed,
         "metabolic_model": args.metabolic,
         "solves": rows,
     }

@@ -202,10 +202,12 @@ def main(argv: list[str] | None = None) -> int:
         if name == "cot_walk" and args.starts:
             for key in (*SINGLE, "tracking"):
                 source = solved[f"alone {key}"].solution
-                if source is not None and source.success:
-                    start = f"{label} from {key}"
-                    solved[start] = run_trial(ctx, weights, WarmStart(source, None))
-                    rows.append(record(start, solved[start]))
+                start = f"{label} from {key}"
+                if source is None or not source.success:
+                    print(f"{start:<28} skipped: the {key} walk did not converge", flush=True)
+                    continue
+                solved[start] = run_trial(ctx, weights, WarmStart(source, None))
+                rows.append(record(start, solved[start]))
     for i, hand in enumerate(args.hand):
         label = f"hand {i} / cot_walk"
         solved[label] = run_trial(ctx, normalised_weights(hand, scales["cot_walk"], None))

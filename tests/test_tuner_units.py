@@ -502,6 +502,15 @@ def test_a_study_chooses_cots_formulation() -> None:
     assert build_context(epigraph, {}).config.metabolic_model == "bhargava2004_epigraph"
     plain = load_definition(STUDIES / "realism_search_gait2d.yaml")
     assert build_context(plain, {}).config.metabolic_model == "bhargava2004"
+    umberger = build_context(
+        parse_definition(
+            {"name": "x", "criteria": ["cot", "impact"], "metabolic_model": "umberger2010"},
+            "a study",
+        ),
+        {},
+    )
+    # The paper's model: a smooth NLP of its own, so no smoothed fallback.
+    assert umberger.config.metabolic_model == "umberger2010" and umberger.fallback is None
     with pytest.raises(DefinitionError, match="metabolic_model"):
         parse_definition(
             {"name": "x", "criteria": ["cot"], "metabolic_model": "umberger"}, "a study"

@@ -152,8 +152,11 @@ class ProblemDefinition(BaseModel):
     scheme: Literal["trapezoidal", "hermite_simpson"] = "trapezoidal"
     # cot's formulation (solver.metabolics): OpenSim's smoothed switches, or their exact
     # maximum as an epigraph (far faster where cot leads, slower elsewhere: README,
-    # "Measured").
-    metabolic_model: Literal["bhargava2004", "bhargava2004_epigraph"] = "bhargava2004"
+    # "Measured"), or the model Veerkamp et al. (2021) used, Umberger's, smoothed (checked
+    # against hand-derived rates, not against OpenSim).
+    metabolic_model: Literal["bhargava2004", "bhargava2004_epigraph", "umberger2010"] = (
+        "bhargava2004"
+    )
     budget: Budget = Field(default_factory=Budget)
 
     @field_validator("normative", "tracking_normative")

@@ -81,6 +81,8 @@ class Run:
     #: the largest |t − max(E, 0, m · 1 W/kg + Ẇ)| over muscles and points [W].
     cot_slacks: float | None = None
     slack_gap_w: float | None = None
+    #: IPOPT's runs of the solve (its first attempt, a retry, the polish), in order.
+    attempts: tuple[dict[str, Any], ...] = ()
 
 
 def cot_led_weights(rng: np.random.Generator, scale: dict[str, float]) -> dict[str, float]:
@@ -154,13 +156,14 @@ def record(label: str, start: str, s: GaitSolution, runs: list[Run], problem: Bu
             s.is_walk(),
             s.criteria["cot"],
             *(check or (None, None)),
+            tuple(dataclasses.asdict(a) for a in s.attempts),
         )
     )
     slack = "" if check is None else f"  cot(t) {check[0]:.5f}  |t - max| {check[1]:.1e} W"
     print(
         f"{label:<34} {start:<5} {s.status:<28} it {s.iterations:5d}  {s.wall_time_s:7.1f} s  "
         f"RSS {peak_rss_mib():6.0f} MiB  obj {s.objective:.6g}  cot {s.criteria['cot']:.5f}"
-        f"{slack}",
+        f"{slack}  ({'; '.join(f'{a.strategy} {a.iterations}' for a in s.attempts)})",
         flush=True,
     )
 

@@ -155,8 +155,9 @@ def record(label: str, start: str, s: GaitSolution, runs: list[Run], problem: Bu
             s.objective,
             s.is_walk(),
             s.criteria["cot"],
-            *(check or (None, None)),
-            tuple(dataclasses.asdict(a) for a in s.attempts),
+            cot_slacks=None if check is None else check[0],
+            slack_gap_w=None if check is None else check[1],
+            attempts=tuple(dataclasses.asdict(a) for a in s.attempts),
         )
     )
     slack = "" if check is None else f"  cot(t) {check[0]:.5f}  |t - max| {check[1]:.1e} W"

@@ -35,15 +35,18 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import re
 import sys
 import tempfile
 import time
 from collections import Counter
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import casadi as ca
+import numpy as np
 from benchmark_inner import TABLE3, TABLE3_KNEE_LIGAMENT, add_metabolic_argument
 from provenance import git_commit, header, write_summary
 
@@ -57,12 +60,23 @@ from tuner.normative import load_normative
 
 #: An iteration line of IPOPT's log: its number (``r`` in the restoration phase), then
 #: objective, inf_pr, inf_du, lg(μ), ‖d‖, lg(δ_w) (``-`` for none), α_du, α_pr, ls, and
-#: at the detailed print levels the line search's codes.
+#: at the detailed print levels the line search's codes. Groups: the number, ``r``,
+#: inf_pr, lg(δ_w), α_pr, ls.
 ITERATION = re.compile(
     # IPOPT prints ``%4d%c%14.7e`` (no space after an ``r`` before a negative objective)
     # and ``α_pr`` with its code letter straight before ``%3d`` ls.
-    r"^\s*(\d+)(r?)\s*\S+\s+\S+\s+\S+\s+\S+\s+\S+\s+(\S+)\s+\S+\s+\S+?\s*\d+(\s.*)?$"
+    r"^\s*(\d+)(r?)\s*\S+\s+(\S+)\s+\S+\s+\S+\s+\S+\s+(\S+)\s+\S+\s+"
+    r"(\d\.\d+e[+-]\d+)[A-Za-z]?\s*(\d+)(\s.*)?$"
 )
+#: A primal step shorter than this, taken at the line search's first trial, is one that
+#: IPOPT's fraction-to-the-boundary rule cut (its first trial is the longest step that
+#: keeps every variable and slack inside its bounds).
+SHORT_STEP = 0.1
+#: The primal infeasibility (IPOPT's inf_pr) below which a solve counts as near feasible.
+NEAR_FEASIBLE = 1e-2
+#: A variable that a step leaves within this fraction of its distance to a bound has run
+#: into the bound (the fraction-to-the-boundary rule lets it come as close as μ).
+BOUND_REACHED = 0.02
 FACTORISATIONS = re.compile(r"Number of trial factorizations performed:\s*(\d+)")
 #: The IPOPT options of a cold solve where an epigraph ``cot`` weighs
 #: (:meth:`solver.problem.BuiltProblem.solver`), for criteria solved without them.
@@ -90,7 +104,12 @@ def read_log(text: str) -> dict[str, Any]:
     -------
     dict
         ``iterations`` (the iteration lines but the start's, restoration included),
-        ``perturbed`` (iterations with δ_w > 0), ``factorisations`` (trial
+        ``perturbed`` (iterations with δ_w > 0), ``boundary_cut`` (iterations whose
+        primal step the fraction-to-the-boundary rule cut below :data:`SHORT_STEP`: one
+        line-search trial, α_pr below it), ``near_feasible_at`` (the first iteration with
+        inf_pr below :data:`NEAR_FEASIBLE`, ``None`` if none), ``boundary_cut_before``
+        (those of the ``boundary_cut`` iterations before it), ``boundary_cut_steps``
+        (their numbers), ``factorisations`` (trial
         factorisations in all), ``histogram`` (new KKT matrices by the trial
         factorisations each took: IPOPT counts them per matrix, which the restoration
         phase and a re-solve of a singular one add to, so their number exceeds the
@@ -110,14 +129,89 @@ def read_log(text: str) -> dict[str, Any]:
         found = re.search(rf"^\s*{re.escape(name)}\.*:\s*([0-9.]+)", text, re.MULTILINE)
         if found:
             timings[key] = float(found.group(1))
+    # Line 0 is the starting point: no step.
+    cut = [
+        int(m.group(1))
+        for m in lines[1:]
+        if int(m.group(6)) == 1 and float(m.group(5)) < SHORT_STEP
+    ]
+    near = next(
+        (int(m.group(1)) for m in lines if not m.group(2) and float(m.group(3)) < NEAR_FEASIBLE),
+        None,
+    )
     return {
-        # Line 0 is the starting point.
         "iterations": len(lines) - 1,
-        "perturbed": sum(m.group(3) != "-" for m in lines),
+        "perturbed": sum(m.group(4) != "-" for m in lines),
+        "boundary_cut": len(cut),
+        "boundary_cut_steps": cut,
+        "near_feasible_at": near,
+        "boundary_cut_before": sum(near is None or k < near for k in cut),
         "factorisations": sum(counts),
         "histogram": dict(sorted(Counter(counts).items())),
         "timings_s": timings,
     }
+
+
+class Iterates(ca.Callback):
+    """IPOPT's primal iterates in the NLP's scaled variables, kept as CasADi's
+    ``iteration_callback`` reports them (the start first)."""
+
+    def __init__(self, n_x: int) -> None:
+        ca.Callback.__init__(self)
+        self.n_x = n_x
+        self.x: list[np.ndarray] = []
+        self.construct("iterates", {})
+
+    def get_n_in(self) -> int:
+        return int(ca.nlpsol_n_out())
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return str(ca.nlpsol_out(i))
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.n_x)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg: Sequence[ca.DM]) -> list[int]:
+        self.x.append(np.array(arg[0]).ravel())
+        return [0]
+
+
+def blocking_kinds(
+    iterates: list[np.ndarray], lbx: np.ndarray, ubx: np.ndarray, names: list[str]
+) -> list[str]:
+    """For each step, the kind of variable (its name's prefix: ``e`` an excitation,
+    ``epi`` an epigraph slack, ...) that came closest to a bound relative to its distance
+    before the step, where it crossed :data:`BOUND_REACHED` of that distance; otherwise
+    ``"row slack"`` (what stopped the step, if anything, is the slack of an inequality
+    row, which IPOPT keeps apart from the decision variables). Fixed variables are passed
+    over."""
+    free = lbx < ubx
+
+    def distance(x: np.ndarray) -> np.ndarray:
+        d: np.ndarray = np.minimum(x - lbx, ubx - x)
+        d[~free] = np.inf
+        return d
+
+    kinds = []
+    for before, after in itertools.pairwise(iterates):
+        d0, d1 = distance(before), distance(after)
+        ratio = np.full(d0.shape, np.inf)
+        ok = np.isfinite(d0) & (d0 > 0)
+        ratio[ok] = d1[ok] / d0[ok]
+        j = int(np.argmin(ratio))
+        kinds.append(names[j].split(":")[0] if ratio[j] < BOUND_REACHED else "row slack")
+    return kinds
 
 
 def shifted(problem: BuiltProblem, shift: float) -> ca.Function:
@@ -195,12 +289,11 @@ def main(argv: list[str] | None = None) -> int:
                     ),
                 )
             )
+            iterates = Iterates(problem.lbx.size)
+            derivatives = {**problem.derivatives, "iteration_callback": iterates}
             if shift:
-                problem = dataclasses.replace(
-                    problem,
-                    derivatives={**problem.derivatives, "hess_lag": shifted(problem, shift)},
-                    _solvers={},
-                )
+                derivatives["hess_lag"] = shifted(problem, shift)
+            problem = dataclasses.replace(problem, derivatives=derivatives, _solvers={})
             if duration_s is not None:
                 at = problem.layout.head_names.index(DURATION)
                 lbx, ubx = problem.lbx.copy(), problem.ubx.copy()
@@ -221,6 +314,22 @@ def main(argv: list[str] | None = None) -> int:
                 **read_log(log.read_text()),
             }
             row["ipopt_iterations"] = s.iterations
+            # What ran into its bound in each step the fraction-to-the-boundary rule cut,
+            # before and after the solve came near feasibility.
+            kinds = blocking_kinds(
+                iterates.x, problem.lbx.ravel(), problem.ubx.ravel(), problem.variable_names()
+            )
+            near = row["near_feasible_at"]
+            row["blocked_by"] = {
+                phase: dict(
+                    Counter(
+                        kinds[k - 1]
+                        for k in row["boundary_cut_steps"]
+                        if k <= len(kinds) and (near is None or k < near) == (phase == "before")
+                    ).most_common()
+                )
+                for phase in ("before", "after")
+            }
             row["factorisations_per_iteration"] = row["factorisations"] / max(row["iterations"], 1)
             rows[label] = row
             t = row["timings_s"]
@@ -228,6 +337,9 @@ def main(argv: list[str] | None = None) -> int:
                 f"{label:<20} {s.status:<18} it {row['iterations']:4d}  δ_w>0 in "
                 f"{row['perturbed']:4d}  factorisations {row['factorisations']:4d} "
                 f"({row['factorisations_per_iteration']:.2f}/it) {row['histogram']}  "
+                f"steps cut below {SHORT_STEP:g} {row['boundary_cut']:4d} "
+                f"({row['boundary_cut_before']} before inf_pr < {NEAR_FEASIBLE:g} at "
+                f"{row['near_feasible_at']}; bounds {row['blocked_by']})  "
                 f"CPU s: total {t.get('total', float('nan')):.1f}, functions "
                 f"{t.get('function_evaluations', float('nan')):.1f}, linear solves "
                 f"{t.get('linear_system_solves', float('nan')):.1f}",

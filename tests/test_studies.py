@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import optuna
 import pytest
 from optuna.trial import FrozenTrial, TrialState
@@ -222,3 +223,44 @@ def test_a_step_keeps_the_least_rank_sum_or_the_best_r2() -> None:
     tie = [result(0, 0.60, 1.70, walk), result(1, 0.55, 1.60, walk)]
     assert select(tie, "rank") is tie[0]
     assert select([tried[3]], "rank") is None
+
+
+#: IPOPT's iteration lines as it prints them at print level 5: the start, a step cut by
+#: the fraction-to-the-boundary rule, a backtracked one, a cut restoration step with no
+#: space before its negative objective, and a full step with ls ≥ 100 run into α_pr.
+IPOPT_LOG = """\
+iter    objective    inf_pr   inf_du lg(mu)  ||d||  lg(rg) alpha_du alpha_pr  ls
+   0  1.5111685e+00 8.81e+00 1.24e-03  -5.0 0.00e+00    -  0.00e+00 0.00e+00   0
+   1  1.4960996e+00 7.36e+00 9.74e-01  -5.0 5.11e+00  -2.1 1.65e-02 3.92e-02h  1
+   2  1.4960996e+00 5.00e-03 9.74e-01  -5.0 5.11e+00    -  1.65e-02 5.00e-02h  2
+   3r-1.4960996e+00 4.00e-03 9.74e-01  -5.0 5.11e+00  -2.1 1.65e-02 1.00e-02f  1
+   4  1.4960996e+00 1.00e-03 9.74e-01  -5.0 5.11e+00  -2.1 1.65e-02 1.00e+00h100
+Number of trial factorizations performed: 2
+Number of trial factorizations performed: 1
+"""
+
+
+def test_inertia_reads_ipopts_log_and_names_what_ran_into_a_bound() -> None:
+    sys.path.insert(0, str(ROOT / "studies"))
+    from inertia import blocking_kinds, read_log
+
+    log = read_log(IPOPT_LOG)
+    assert log["iterations"] == 4 and log["perturbed"] == 3
+    assert log["factorisations"] == 3 and log["histogram"] == {1: 1, 2: 1}
+    # Steps 1 and 3 took α_pr < 0.1 at their first trial; step 2 backtracked.
+    assert log["boundary_cut_steps"] == [1, 3] and log["boundary_cut"] == 2
+    # Step 2 is the first outside restoration with inf_pr < 1e-2.
+    assert log["near_feasible_at"] == 2 and log["boundary_cut_before"] == 1
+    with pytest.raises(ValueError, match="no iteration lines"):
+        read_log("EXIT: Optimal Solution Found.\n")
+
+    names = ["e:soleus_r@0", "epi:soleus_r@0", "q:knee_angle_r@0", "duration"]
+    lbx = np.array([0.01, 0.0, -1.0, 0.5])
+    ubx = np.array([1.0, np.inf, 1.0, 0.5])
+    iterates = [
+        np.array([0.5, 1.0, 0.0, 0.5]),
+        np.array([0.01 + 1e-7, 0.9, 0.0, 0.5]),  # the excitation runs to its floor
+        np.array([0.3, 0.9, 0.0, 0.5]),  # nothing nears a bound: a row's slack, if any
+        np.array([0.3, 1e-9, 0.0, 0.5]),  # the slack runs to 0
+    ]
+    assert blocking_kinds(iterates, lbx, ubx, names) == ["e", "row slack", "epi"]

@@ -52,7 +52,9 @@ TABLE3_KNEE_LIGAMENT = 0.25
 NORMALISATIONS = ("cot_walk", "tracking_walk", "alone")
 
 
-def context(mesh: int, model: str, metabolic_model: str = "bhargava2004") -> StudyContext:
+def context(
+    mesh: int, model: str, metabolic_model: str = "bhargava2004", scheme: str = "trapezoidal"
+) -> StudyContext:
     """A context whose scales are 1: the weights given to :func:`solve` are the NLP's.
     It tracks the scored set itself (the ceiling, circular on purpose)."""
     definition = parse_definition(
@@ -60,6 +62,7 @@ def context(mesh: int, model: str, metabolic_model: str = "bhargava2004") -> Stu
             "name": "realism",
             "criteria": list(CRITERIA),
             "mesh": mesh,
+            "scheme": scheme,
             "model": model,
             "metabolic_model": metabolic_model,
             "normalisation": "none",
@@ -146,6 +149,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mesh", type=int, default=50)
     parser.add_argument("--model", default="gait2d", choices=MODELS)
     parser.add_argument(
+        "--scheme",
+        default="trapezoidal",
+        choices=get_args(StudyDefinition.model_fields["scheme"].annotation),
+        help="the transcription (a study's scheme; default %(default)s)",
+    )
+    parser.add_argument(
         "--hand",
         action="append",
         default=[],
@@ -169,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     t0 = time.perf_counter()
-    ctx = context(args.mesh, args.model, args.metabolic)
+    ctx = context(args.mesh, args.model, args.metabolic, args.scheme)
     rows: list[dict[str, Any]] = []
     solved: dict[str, TrialOutcome] = {}
     for key in (*SINGLE, "tracking"):
@@ -225,6 +234,7 @@ def main(argv: list[str] | None = None) -> int:
             "solves",
             rows,
             mesh=args.mesh,
+            scheme=args.scheme,
             model=args.model,
             metabolic_model=args.metabolic,
             speed_m_s=ctx.speed_m_s,

@@ -8,7 +8,10 @@ alone and Veerkamp et al.'s (2021, J Biomech) Table 3 combination normalised by 
 ``cot`` walk — cold from the reference walk, without the polish, with IPOPT writing its
 detailed log to a file, and reads from that log the trial factorisations of every
 iteration, how many iterations needed δ_w > 0, and IPOPT's timing statistics (function
-evaluations, the linear solver's factorisations and back-solves, the rest).
+evaluations, the linear solver's factorisations and back-solves, the rest). It also
+reads when each solve comes near feasibility and which of its steps IPOPT's
+fraction-to-the-boundary rule cut short, and names, from the iterates, the variable that
+ran into its bound in each such step (an excitation at its floor, a slack, ...).
 
 If ``tracking`` (a least-squares objective) needs the perturbation as often as ``cot``,
 the indefinite curvature comes from the constraints (the skeleton, the muscles, the
@@ -35,7 +38,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import itertools
 import re
 import sys
 import tempfile
@@ -59,14 +61,14 @@ from tuner.inner import targets
 from tuner.normative import load_normative
 
 #: An iteration line of IPOPT's log: its number (``r`` in the restoration phase), then
-#: objective, inf_pr, inf_du, lg(μ), ‖d‖, lg(δ_w) (``-`` for none), α_du, α_pr, ls, and
-#: at the detailed print levels the line search's codes. Groups: the number, ``r``,
-#: inf_pr, lg(δ_w), α_pr, ls.
+#: objective, inf_pr, inf_du, lg(μ), ‖d‖, lg(δ_w) (``-`` for none), α_du, α_pr with its
+#: code letter, ls, and at the detailed print levels the line search's codes. Groups: the
+#: number, ``r``, inf_pr, lg(μ), lg(δ_w), α_pr, its letter, ls.
 ITERATION = re.compile(
     # IPOPT prints ``%4d%c%14.7e`` (no space after an ``r`` before a negative objective)
     # and ``α_pr`` with its code letter straight before ``%3d`` ls.
-    r"^\s*(\d+)(r?)\s*\S+\s+(\S+)\s+\S+\s+\S+\s+\S+\s+(\S+)\s+\S+\s+"
-    r"(\d\.\d+e[+-]\d+)[A-Za-z]?\s*(\d+)(\s.*)?$"
+    r"^\s*(\d+)(r?)\s*\S+\s+(\S+)\s+\S+\s+(\S+)\s+\S+\s+(\S+)\s+\S+\s+"
+    r"(\d\.\d+e[+-]\d+)([A-Za-z]?)\s*(\d+)(\s.*)?$"
 )
 #: A primal step shorter than this, taken at the line search's first trial, is one that
 #: IPOPT's fraction-to-the-boundary rule cut (its first trial is the longest step that
@@ -74,9 +76,12 @@ ITERATION = re.compile(
 SHORT_STEP = 0.1
 #: The primal infeasibility (IPOPT's inf_pr) below which a solve counts as near feasible.
 NEAR_FEASIBLE = 1e-2
-#: A variable that a step leaves within this fraction of its distance to a bound has run
-#: into the bound (the fraction-to-the-boundary rule lets it come as close as μ).
-BOUND_REACHED = 0.02
+#: IPOPT's default ``tau_min``: the fraction-to-the-boundary rule keeps a variable at least
+#: a fraction min(1 − τ_min, μ) of its distance from its bound (τ = max(τ_min, 1 − μ)).
+TAU_MIN = 0.99
+#: A variable left within this many times that fraction of its distance has run into
+#: its bound in the step.
+BOUND_REACHED = 2.0
 FACTORISATIONS = re.compile(r"Number of trial factorizations performed:\s*(\d+)")
 #: The IPOPT options of a cold solve where an epigraph ``cot`` weighs
 #: (:meth:`solver.problem.BuiltProblem.solver`), for criteria solved without them.
@@ -104,12 +109,13 @@ def read_log(text: str) -> dict[str, Any]:
     -------
     dict
         ``iterations`` (the iteration lines but the start's, restoration included),
-        ``perturbed`` (iterations with δ_w > 0), ``boundary_cut`` (iterations whose
-        primal step the fraction-to-the-boundary rule cut below :data:`SHORT_STEP`: one
-        line-search trial, α_pr below it), ``near_feasible_at`` (the first iteration with
-        inf_pr below :data:`NEAR_FEASIBLE`, ``None`` if none), ``boundary_cut_before``
-        (those of the ``boundary_cut`` iterations before it), ``boundary_cut_steps``
-        (their numbers), ``factorisations`` (trial
+        ``restoration`` (the restoration phase's lines), ``perturbed`` (iterations with
+        δ_w > 0), ``boundary_cut`` (iterations whose primal step the
+        fraction-to-the-boundary rule cut below :data:`SHORT_STEP`: one line-search
+        trial, α_pr below it), ``near_feasible_at`` (the first iteration outside the
+        restoration phase with inf_pr below :data:`NEAR_FEASIBLE`, ``None`` if none),
+        ``boundary_cut_before`` (those of the ``boundary_cut`` iterations before it),
+        ``boundary_cut_steps`` (their numbers and μ), ``factorisations`` (trial
         factorisations in all), ``histogram`` (new KKT matrices by the trial
         factorisations each took: IPOPT counts them per matrix, which the restoration
         phase and a re-solve of a singular one add to, so their number exceeds the
@@ -129,11 +135,12 @@ def read_log(text: str) -> dict[str, Any]:
         found = re.search(rf"^\s*{re.escape(name)}\.*:\s*([0-9.]+)", text, re.MULTILINE)
         if found:
             timings[key] = float(found.group(1))
-    # Line 0 is the starting point: no step.
+    # Line 0 is the starting point: no step; an ``R`` line starts the restoration phase
+    # without taking one.
     cut = [
-        int(m.group(1))
+        (int(m.group(1)), 10.0 ** float(m.group(4)))
         for m in lines[1:]
-        if int(m.group(6)) == 1 and float(m.group(5)) < SHORT_STEP
+        if int(m.group(8)) == 1 and float(m.group(6)) < SHORT_STEP and m.group(7) != "R"
     ]
     near = next(
         (int(m.group(1)) for m in lines if not m.group(2) and float(m.group(3)) < NEAR_FEASIBLE),
@@ -141,11 +148,12 @@ def read_log(text: str) -> dict[str, Any]:
     )
     return {
         "iterations": len(lines) - 1,
-        "perturbed": sum(m.group(4) != "-" for m in lines),
+        "restoration": sum(bool(m.group(2)) for m in lines),
+        "perturbed": sum(m.group(5) != "-" for m in lines),
         "boundary_cut": len(cut),
         "boundary_cut_steps": cut,
         "near_feasible_at": near,
-        "boundary_cut_before": sum(near is None or k < near for k in cut),
+        "boundary_cut_before": sum(near is None or k < near for k, _ in cut),
         "factorisations": sum(counts),
         "histogram": dict(sorted(Counter(counts).items())),
         "timings_s": timings,
@@ -188,29 +196,43 @@ class Iterates(ca.Callback):
 
 
 def blocking_kinds(
-    iterates: list[np.ndarray], lbx: np.ndarray, ubx: np.ndarray, names: list[str]
+    iterates: list[np.ndarray],
+    lbx: np.ndarray,
+    ubx: np.ndarray,
+    names: list[str],
+    steps: list[tuple[int, float]],
 ) -> list[str]:
-    """For each step, the kind of variable (its name's prefix: ``e`` an excitation,
-    ``epi`` an epigraph slack, ...) that came closest to a bound relative to its distance
-    before the step, where it crossed :data:`BOUND_REACHED` of that distance; otherwise
-    ``"row slack"`` (what stopped the step, if anything, is the slack of an inequality
-    row, which IPOPT keeps apart from the decision variables). Fixed variables are passed
-    over."""
+    """What ran into a bound in each of ``steps`` (step k, from ``iterates[k − 1]`` to
+    ``iterates[k]``, taken at barrier parameter μ): the variable whose distance to a bound
+    shrank by the largest factor, where it was left within :data:`BOUND_REACHED` times the
+    fraction-to-the-boundary rule's min(1 − :data:`TAU_MIN`, μ) of its distance, named by
+    kind (its name's prefix: ``e`` an excitation, ``epi`` an epigraph slack, ...) and side
+    (``"e lower"``); otherwise ``"row slack"`` (what cut the step is then the slack of an
+    inequality row, which IPOPT keeps apart from the decision variables). Fixed variables
+    are passed over.
+
+    Raises
+    ------
+    ValueError
+        A step beyond the iterates.
+    """
     free = lbx < ubx
-
-    def distance(x: np.ndarray) -> np.ndarray:
-        d: np.ndarray = np.minimum(x - lbx, ubx - x)
-        d[~free] = np.inf
-        return d
-
     kinds = []
-    for before, after in itertools.pairwise(iterates):
-        d0, d1 = distance(before), distance(after)
-        ratio = np.full(d0.shape, np.inf)
-        ok = np.isfinite(d0) & (d0 > 0)
-        ratio[ok] = d1[ok] / d0[ok]
-        j = int(np.argmin(ratio))
-        kinds.append(names[j].split(":")[0] if ratio[j] < BOUND_REACHED else "row slack")
+    for k, mu in steps:
+        if not 0 < k < len(iterates):
+            raise ValueError(f"step {k} is beyond the {len(iterates)} iterates")
+        before, after = iterates[k - 1], iterates[k]
+        # Each bound's distance after the step over its distance before: [lower, upper].
+        ratio = np.full((2, before.size), np.inf)
+        pairs = ((before - lbx, after - lbx), (ubx - before, ubx - after))
+        for row, (d0, d1) in enumerate(pairs):
+            ok = free & np.isfinite(d0) & (d0 > 0)
+            ratio[row, ok] = d1[ok] / d0[ok]
+        side, j = (int(i) for i in np.unravel_index(int(np.argmin(ratio)), ratio.shape))
+        if ratio[side, j] < BOUND_REACHED * min(1.0 - TAU_MIN, mu):
+            kinds.append(f"{names[j].split(':')[0]} {('lower', 'upper')[side]}")
+        else:
+            kinds.append("row slack")
     return kinds
 
 
@@ -315,22 +337,26 @@ def main(argv: list[str] | None = None) -> int:
             }
             row["ipopt_iterations"] = s.iterations
             # What ran into its bound in each step the fraction-to-the-boundary rule cut,
-            # before and after the solve came near feasibility.
-            kinds = blocking_kinds(
-                iterates.x, problem.lbx.ravel(), problem.ubx.ravel(), problem.variable_names()
-            )
+            # before and after the solve came near feasibility. Leaving the restoration
+            # phase repeats an iterate in CasADi's callback, so the steps are matched to
+            # the iterates only where there was none.
             near = row["near_feasible_at"]
-            row["blocked_by"] = {
-                phase: dict(
-                    Counter(
-                        kinds[k - 1]
-                        for k in row["boundary_cut_steps"]
-                        if k <= len(kinds) and (near is None or k < near) == (phase == "before")
-                    ).most_common()
+            row["blocked_by"] = None
+            if len(iterates.x) == row["iterations"] + 1:
+                steps = row["boundary_cut_steps"]
+                kinds = blocking_kinds(
+                    iterates.x, problem.lbx, problem.ubx, problem.variable_names(), steps
                 )
-                for phase in ("before", "after")
-            }
-            row["factorisations_per_iteration"] = row["factorisations"] / max(row["iterations"], 1)
+                row["blocked_by"] = {
+                    phase: dict(
+                        Counter(
+                            kind
+                            for (k, _), kind in zip(steps, kinds, strict=True)
+                            if (near is None or k < near) == (phase == "before")
+                        ).most_common()
+                    )
+                    for phase in ("before", "after")
+                }
             rows[label] = row
             t = row["timings_s"]
             print(

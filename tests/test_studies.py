@@ -225,16 +225,20 @@ def test_a_step_keeps_the_least_rank_sum_or_the_best_r2() -> None:
     assert select([tried[3]], "rank") is None
 
 
-#: IPOPT's iteration lines as it prints them at print level 5: the start, a step cut by
-#: the fraction-to-the-boundary rule, a backtracked one, a cut restoration step with no
-#: space before its negative objective, and a full step with ls ≥ 100 run into α_pr.
+#: IPOPT's iteration lines as it prints them at print level 6 (its line-search codes
+#: after ls): the start, a step cut by the fraction-to-the-boundary rule, a backtracked
+#: one, the line that starts the restoration phase (no step: letter ``R``), a cut
+#: restoration step with no space before its negative objective, one near feasible but
+#: in the restoration phase, and, after it, a full step with ls ≥ 100 run into α_pr.
 IPOPT_LOG = """\
 iter    objective    inf_pr   inf_du lg(mu)  ||d||  lg(rg) alpha_du alpha_pr  ls
-   0  1.5111685e+00 8.81e+00 1.24e-03  -5.0 0.00e+00    -  0.00e+00 0.00e+00   0
-   1  1.4960996e+00 7.36e+00 9.74e-01  -5.0 5.11e+00  -2.1 1.65e-02 3.92e-02h  1
-   2  1.4960996e+00 5.00e-03 9.74e-01  -5.0 5.11e+00    -  1.65e-02 5.00e-02h  2
-   3r-1.4960996e+00 4.00e-03 9.74e-01  -5.0 5.11e+00  -2.1 1.65e-02 1.00e-02f  1
-   4  1.4960996e+00 1.00e-03 9.74e-01  -5.0 5.11e+00  -2.1 1.65e-02 1.00e+00h100
+   0  1.5111685e+00 8.81e+00 1.24e-03  -5.0 0.00e+00    -  0.00e+00 0.00e+00   0 y
+   1  1.4960996e+00 7.36e+00 9.74e-01  -5.0 5.11e+00  -2.1 1.65e-02 3.92e-02h  1 Nhj
+   2  1.4960996e+00 5.00e-02 9.74e-01  -5.0 5.11e+00    -  1.65e-02 5.00e-02h  2
+   3  1.4960996e+00 5.00e-02 9.74e-01  -5.0 5.11e+00  -2.1 1.65e-02 1.00e-02R  1
+   4r-1.4960996e+00 4.00e-02 9.74e-01  -1.0 5.11e+00  -2.1 1.65e-02 1.00e-02f  1
+   5r 1.4960996e+00 4.00e-03 9.74e-01  -1.0 5.11e+00  -2.1 1.65e-02 1.00e+00f  1
+   6  1.4960996e+00 1.00e-03 9.74e-01  -7.0 5.11e+00  -2.1 1.65e-02 1.00e+00h100
 Number of trial factorizations performed: 2
 Number of trial factorizations performed: 1
 """
@@ -245,12 +249,13 @@ def test_inertia_reads_ipopts_log_and_names_what_ran_into_a_bound() -> None:
     from inertia import blocking_kinds, read_log
 
     log = read_log(IPOPT_LOG)
-    assert log["iterations"] == 4 and log["perturbed"] == 3
+    assert log["iterations"] == 6 and log["restoration"] == 2 and log["perturbed"] == 5
     assert log["factorisations"] == 3 and log["histogram"] == {1: 1, 2: 1}
-    # Steps 1 and 3 took α_pr < 0.1 at their first trial; step 2 backtracked.
-    assert log["boundary_cut_steps"] == [1, 3] and log["boundary_cut"] == 2
-    # Step 2 is the first outside restoration with inf_pr < 1e-2.
-    assert log["near_feasible_at"] == 2 and log["boundary_cut_before"] == 1
+    # Steps 1 and 4 took α_pr < 0.1 at their first trial, at μ 1e-5 and 1e-1; step 2
+    # backtracked and line 3 took no step.
+    assert log["boundary_cut_steps"] == [(1, pytest.approx(1e-5)), (4, pytest.approx(0.1))]
+    # Line 5 is near feasible but restoring: step 6 is the first outside it.
+    assert log["near_feasible_at"] == 6 and log["boundary_cut_before"] == 2
     with pytest.raises(ValueError, match="no iteration lines"):
         read_log("EXIT: Optimal Solution Found.\n")
 
@@ -259,8 +264,43 @@ def test_inertia_reads_ipopts_log_and_names_what_ran_into_a_bound() -> None:
     ubx = np.array([1.0, np.inf, 1.0, 0.5])
     iterates = [
         np.array([0.5, 1.0, 0.0, 0.5]),
-        np.array([0.01 + 1e-7, 0.9, 0.0, 0.5]),  # the excitation runs to its floor
+        np.array([0.01 + 0.49e-5, 0.9, 0.0, 0.5]),  # the excitation to 1e-5 of its distance
         np.array([0.3, 0.9, 0.0, 0.5]),  # nothing nears a bound: a row's slack, if any
-        np.array([0.3, 1e-9, 0.0, 0.5]),  # the slack runs to 0
+        np.array([0.3, 0.9e-5, 0.0, 0.5]),  # the slack to 1e-5 of its distance
+        np.array([0.3, 0.9e-5, 1.0 - 1e-2, 0.5]),  # the knee to 1 % of its upper bound
     ]
-    assert blocking_kinds(iterates, lbx, ubx, names) == ["e", "row slack", "epi"]
+    steps = [(1, 1e-5), (2, 1e-5), (3, 1e-5), (4, 0.1)]
+    kinds = ["e lower", "row slack", "epi lower", "q upper"]
+    assert blocking_kinds(iterates, lbx, ubx, names, steps) == kinds
+    # At μ 1e-5 a variable 1 % from its bound has not run into it.
+    assert blocking_kinds(iterates, lbx, ubx, names, [(4, 1e-5)]) == ["row slack"]
+    with pytest.raises(ValueError, match="beyond"):
+        blocking_kinds(iterates, lbx, ubx, names, [(5, 1e-5)])
+
+
+def test_inertia_keeps_one_iterate_per_iteration_line(tmp_path: Path) -> None:
+    sys.path.insert(0, str(ROOT / "studies"))
+    import casadi as ca
+    from inertia import Iterates, read_log
+
+    # min (x − 2)² + (y − 2)² with x + y ≤ 1.5 and x ∈ [0, 1]: the optimum (0.75, 0.75),
+    # on the row; no restoration phase.
+    x = ca.MX.sym("x", 2)
+    iterates = Iterates(2)
+    log = tmp_path / "ipopt.txt"
+    opts = {
+        "iteration_callback": iterates,
+        "ipopt.output_file": str(log),
+        "ipopt.file_print_level": 6,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "print_time": False,
+    }
+    nlp = {"x": x, "f": (x[0] - 2) ** 2 + (x[1] - 2) ** 2, "g": x[0] + x[1]}
+    solved = ca.nlpsol("s", "ipopt", nlp, opts)(x0=[0.5, 0.5], lbx=[0, -10], ubx=[1, 10], ubg=1.5)
+    assert np.allclose(np.array(solved["x"]).ravel(), [0.75, 0.75], atol=1e-6)
+    read = read_log(log.read_text())
+    assert read["restoration"] == 0
+    assert len(iterates.x) == read["iterations"] + 1
+    assert np.allclose(iterates.x[0], [0.5, 0.5], atol=0.02)  # the start, pushed inside
+    assert np.allclose(iterates.x[-1], np.array(solved["x"]).ravel())

@@ -357,6 +357,7 @@ def main(argv: list[str] | None = None) -> int:
                     )
                     for phase in ("before", "after")
                 }
+            row["factorisations_per_iteration"] = row["factorisations"] / max(row["iterations"], 1)
             rows[label] = row
             t = row["timings_s"]
             print(

@@ -223,6 +223,8 @@ def blocking_kinds(
             raise ValueError(f"step {k} is beyond the {len(iterates)} iterates")
         before, after = iterates[k - 1], iterates[k]
         # Each bound's distance after the step over its distance before: [lower, upper].
+        # Measured to the bounds as given: IPOPT relaxes each by about 1e-8 of itself
+        # (bound_relax_factor), so a variable already inside that margin is passed over.
         ratio = np.full((2, before.size), np.inf)
         pairs = ((before - lbx, after - lbx), (ubx - before, ubx - after))
         for row, (d0, d1) in enumerate(pairs):
@@ -342,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
             # the iterates only where there was none.
             near = row["near_feasible_at"]
             row["blocked_by"] = None
-            if len(iterates.x) == row["iterations"] + 1:
+            if row["restoration"] == 0 and len(iterates.x) == row["iterations"] + 1:
                 steps = row["boundary_cut_steps"]
                 kinds = blocking_kinds(
                     iterates.x, problem.lbx, problem.ubx, problem.variable_names(), steps

@@ -20,9 +20,10 @@ where they serve; an epigraph ``cot``'s slacks from a walk where ``cot`` did not
 carry none, so that start is cold from the walk's gait), so that its optima can be
 compared by their objective; each row says how its solve started and ended. Prints, for each,
 R² per category, overall R² and RMSE [SD], the vertical GRF peak and the braking peak
-[BW], stance, stride, the coordinates at their bounds, iterations and wall time; writes
-them as JSON (``--json``) with the commit, and the best-scoring paper combination's gait
-over the normative bands (``--figure``).
+[BW], stance, stride, the coordinates at their bounds, iterations and wall time (with
+``--model``, ``--metabolic`` and ``--scheme``, on another model, metabolic model or
+transcription); writes them as JSON (``--json``) with the commit, and the best-scoring
+paper combination's gait over the normative bands (``--figure``).
 
     python studies/realism.py --mesh 50 --json studies/results/realism.json \\
         --figure studies/results/realism_table3.png

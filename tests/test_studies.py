@@ -227,15 +227,16 @@ def test_a_step_keeps_the_least_rank_sum_or_the_best_r2() -> None:
 
 #: IPOPT's iteration lines as it prints them at print level 6 (its line-search codes
 #: after ls): the start, a step cut by the fraction-to-the-boundary rule, a backtracked
-#: one, the line that starts the restoration phase (no step: letter ``R``), a cut
-#: restoration step with no space before its negative objective, one near feasible but
-#: in the restoration phase, and, after it, a full step with ls ≥ 100 run into α_pr.
+#: one, the line that starts the restoration phase (``r``, and no step: α 0, letter
+#: ``R``), a cut restoration step with no space before its negative objective, one near
+#: feasible but in the restoration phase, and, after it, a full step with ls ≥ 100 run
+#: into α_pr.
 IPOPT_LOG = """\
 iter    objective    inf_pr   inf_du lg(mu)  ||d||  lg(rg) alpha_du alpha_pr  ls
    0  1.5111685e+00 8.81e+00 1.24e-03  -5.0 0.00e+00    -  0.00e+00 0.00e+00   0 y
    1  1.4960996e+00 7.36e+00 9.74e-01  -5.0 5.11e+00  -2.1 1.65e-02 3.92e-02h  1 Nhj
    2  1.4960996e+00 5.00e-02 9.74e-01  -5.0 5.11e+00    -  1.65e-02 5.00e-02h  2
-   3  1.4960996e+00 5.00e-02 9.74e-01  -5.0 5.11e+00  -2.1 1.65e-02 1.00e-02R  1
+   3r 1.4960996e+00 5.00e-02 9.74e-01  -5.0 5.11e+00  -2.1 0.00e+00 0.00e+00R  1
    4r-1.4960996e+00 4.00e-02 9.74e-01  -1.0 5.11e+00  -2.1 1.65e-02 1.00e-02f  1
    5r 1.4960996e+00 4.00e-03 9.74e-01  -1.0 5.11e+00  -2.1 1.65e-02 1.00e+00f  1
    6  1.4960996e+00 1.00e-03 9.74e-01  -7.0 5.11e+00  -2.1 1.65e-02 1.00e+00h100
@@ -249,7 +250,7 @@ def test_inertia_reads_ipopts_log_and_names_what_ran_into_a_bound() -> None:
     from inertia import blocking_kinds, read_log
 
     log = read_log(IPOPT_LOG)
-    assert log["iterations"] == 6 and log["restoration"] == 2 and log["perturbed"] == 5
+    assert log["iterations"] == 6 and log["restoration"] == 3 and log["perturbed"] == 5
     assert log["factorisations"] == 3 and log["histogram"] == {1: 1, 2: 1}
     # Steps 1 and 4 took α_pr < 0.1 at their first trial, at μ 1e-5 and 1e-1; step 2
     # backtracked and line 3 took no step.

@@ -101,6 +101,12 @@ TIMINGS = {
 }
 
 
+def before_feasible(step: int, near: int | None) -> bool:
+    """Whether ``step`` comes before the first near-feasible iterate ``near`` (all do
+    where the solve never came near feasibility)."""
+    return near is None or step < near
+
+
 def read_log(text: str) -> dict[str, Any]:
     """Per-iteration figures from an IPOPT log written at ``file_print_level`` 6 with
     ``print_timing_statistics``.
@@ -153,7 +159,7 @@ def read_log(text: str) -> dict[str, Any]:
         "boundary_cut": len(cut),
         "boundary_cut_steps": cut,
         "near_feasible_at": near,
-        "boundary_cut_before": sum(near is None or k < near for k, _ in cut),
+        "boundary_cut_before": sum(before_feasible(k, near) for k, _ in cut),
         "factorisations": sum(counts),
         "histogram": dict(sorted(Counter(counts).items())),
         "timings_s": timings,
@@ -236,6 +242,30 @@ def blocking_kinds(
         else:
             kinds.append("row slack")
     return kinds
+
+
+def blocked_by(
+    log: dict[str, Any], iterates: list[np.ndarray], problem: BuiltProblem
+) -> dict[str, dict[str, int]] | None:
+    """What the cut steps of a solve's log (:func:`read_log`) ran into
+    (:func:`blocking_kinds`), counted before and after the solve came near feasibility;
+    ``None`` where the iterates cannot be matched to the log's steps: leaving the
+    restoration phase repeats an iterate in CasADi's callback."""
+    if log["restoration"] or len(iterates) != log["iterations"] + 1:
+        return None
+    steps = log["boundary_cut_steps"]
+    kinds = blocking_kinds(iterates, problem.lbx, problem.ubx, problem.variable_names(), steps)
+    near = log["near_feasible_at"]
+    return {
+        phase: dict(
+            Counter(
+                kind
+                for (k, _), kind in zip(steps, kinds, strict=True)
+                if before_feasible(k, near) == (phase == "before")
+            ).most_common()
+        )
+        for phase in ("before", "after")
+    }
 
 
 def shifted(problem: BuiltProblem, shift: float) -> ca.Function:
@@ -338,27 +368,7 @@ def main(argv: list[str] | None = None) -> int:
                 **read_log(log.read_text()),
             }
             row["ipopt_iterations"] = s.iterations
-            # What ran into its bound in each step the fraction-to-the-boundary rule cut,
-            # before and after the solve came near feasibility. Leaving the restoration
-            # phase repeats an iterate in CasADi's callback, so the steps are matched to
-            # the iterates only where there was none.
-            near = row["near_feasible_at"]
-            row["blocked_by"] = None
-            if row["restoration"] == 0 and len(iterates.x) == row["iterations"] + 1:
-                steps = row["boundary_cut_steps"]
-                kinds = blocking_kinds(
-                    iterates.x, problem.lbx, problem.ubx, problem.variable_names(), steps
-                )
-                row["blocked_by"] = {
-                    phase: dict(
-                        Counter(
-                            kind
-                            for (k, _), kind in zip(steps, kinds, strict=True)
-                            if (near is None or k < near) == (phase == "before")
-                        ).most_common()
-                    )
-                    for phase in ("before", "after")
-                }
+            row["blocked_by"] = blocked_by(row, iterates.x, problem)
             row["factorisations_per_iteration"] = row["factorisations"] / max(row["iterations"], 1)
             rows[label] = row
             t = row["timings_s"]

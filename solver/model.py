@@ -19,13 +19,17 @@ from typing import Any, TypeVar
 DEFAULT_MODEL_PATH = Path(__file__).parent / "models" / "gait2d.json"
 #: The built-in models by name (see ``solver/models/README.md``): OpenSim's planar gait
 #: model, the same with its lumbar joint locked (the 9 degrees of freedom of Veerkamp et
-#: al. 2021, J Biomech), the same with toe joints (``studies/derive_toe_model.py``) and the
-#: same with compliant Achilles tendons (``studies/derive_achilles_model.py``).
+#: al. 2021, J Biomech), the same with toe joints (``studies/derive_toe_model.py``), the
+#: same with compliant Achilles tendons (``studies/derive_achilles_model.py``) and that one
+#: with its lumbar joint locked (the nearest to Veerkamp et al.'s model).
 BUILTIN_MODELS = {
     "gait2d": DEFAULT_MODEL_PATH,
     "gait2d_locked_lumbar": DEFAULT_MODEL_PATH.with_name("gait2d_locked_lumbar.json"),
     "gait2d_toes": DEFAULT_MODEL_PATH.with_name("gait2d_toes.json"),
     "gait2d_achilles": DEFAULT_MODEL_PATH.with_name("gait2d_achilles.json"),
+    "gait2d_achilles_locked_lumbar": DEFAULT_MODEL_PATH.with_name(
+        "gait2d_achilles_locked_lumbar.json"
+    ),
 }
 
 

@@ -32,16 +32,19 @@ def check_derivation(
     return out
 
 
-def check_import_and_opensim(osim: Path, model_file: Path, row: str) -> None:
-    """The import of ``osim`` equals ``model_file`` and every check row passes, ``row``
-    (the option's own) among them. Needs OpenSim."""
+def check_import_and_opensim(
+    osim: Path, model_file: Path, row: str, locked: tuple[str, ...] = ()
+) -> None:
+    """The import of ``osim`` (with the ``locked`` coordinates welded) equals
+    ``model_file`` and every check row passes, ``row`` (the option's own) among them.
+    Needs OpenSim."""
     from test_importer import _same
 
     from solver.check import check_model, format_rows
     from solver.importer import import_model
     from solver.model import model_to_dict
 
-    fresh = json.loads(json.dumps(model_to_dict(import_model(osim))))
+    fresh = json.loads(json.dumps(model_to_dict(import_model(osim, locked=locked))))
     assert _same(fresh, json.loads(model_file.read_text())) == []
     rows = check_model(model_file, osim)
     assert row in [r.quantity for r in rows]

@@ -65,6 +65,19 @@ def test_achilles_model_reproduces_the_committed_file_and_opensim() -> None:
     )
 
 
+@pytest.mark.opensim
+def test_achilles_model_with_locked_lumbar_reproduces_the_committed_file_and_opensim() -> None:
+    """The compliant tendons with the lumbar joint welded (Veerkamp et al.'s 9 degrees of
+    freedom): the same two checks, and the model is the compliant one less the lumbar."""
+    locked = BUILTIN_MODELS["gait2d_achilles_locked_lumbar"]
+    check_import_and_opensim(
+        ACHILLES_OSIM, locked, "compliant tendon equilibrium residual", locked=("lumbar",)
+    )
+    model, achilles = load_model(locked), load_model(BUILTIN_MODELS["gait2d_achilles"])
+    assert model.coordinate_names == tuple(n for n in achilles.coordinate_names if n != "lumbar")
+    assert model.compliant_muscle_names == TRICEPS and model.actuators == ()
+
+
 @pytest.fixture(scope="module")
 def problem() -> BuiltProblem:
     return get_problem(

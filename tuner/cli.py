@@ -155,8 +155,8 @@ def build_parser() -> argparse.ArgumentParser:
     sol.add_argument(
         "--model",
         default="gait2d",
-        help="built-in model (gait2d, gait2d_locked_lumbar, gait2d_toes, gait2d_achilles) "
-        "or model file (default gait2d)",
+        help="built-in model (gait2d, gait2d_locked_lumbar, gait2d_toes, gait2d_achilles, "
+        "gait2d_achilles_locked_lumbar) or model file (default gait2d)",
     )
     sol.add_argument("--out", default="out", help="output folder (default ./out)")
     sol.add_argument("--json", action="store_true", help="print the summary as JSON")

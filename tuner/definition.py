@@ -49,7 +49,13 @@ CRITERIA: tuple[str, ...] = (
 )
 #: The built-in models' names (``solver.model.BUILTIN_MODELS``; a test keeps the two
 #: equal, so that a definition is read without the solver).
-ModelName = Literal["gait2d", "gait2d_locked_lumbar", "gait2d_toes", "gait2d_achilles"]
+ModelName = Literal[
+    "gait2d",
+    "gait2d_locked_lumbar",
+    "gait2d_toes",
+    "gait2d_achilles",
+    "gait2d_achilles_locked_lumbar",
+]
 MODELS: tuple[str, ...] = get_args(ModelName)
 #: Samplers that search one objective only, and those that need two.
 SINGLE_OBJECTIVE_SAMPLERS = ("cmaes", "gp")

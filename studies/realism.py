@@ -22,8 +22,9 @@ compared by their objective; each row says how its solve started and ended. Prin
 R² per category, overall R² and RMSE [SD], the vertical GRF peak and the braking peak
 [BW], stance, stride, the coordinates at their bounds, iterations and wall time (with
 ``--model``, ``--metabolic`` and ``--scheme``, on another model, metabolic model or
-transcription); writes them as JSON (``--json``) with the commit, and the best-scoring
-paper combination's gait over the normative bands (``--figure``).
+transcription); writes them as JSON (``--json``) with the commit, and over the normative
+bands (``--figure``) the best-scoring paper combination's gait, or with ``--starts`` the
+Table 3 / cot_walk optimum of lowest objective.
 
     python studies/realism.py --mesh 50 --json studies/results/realism.json \\
         --figure studies/results/realism_table3.png
@@ -143,6 +144,20 @@ def normalised_weights(
     return out
 
 
+def lowest_objective(solved: Mapping[str, TrialOutcome], prefix: str) -> tuple[float, str] | None:
+    """(objective, label) of the converged solve of lowest objective among those labelled
+    ``prefix`` or ``prefix from …`` (the optima one weight vector reached from its starts);
+    ``None`` where none converged."""
+    found = [
+        (o.solution.objective, label)
+        for label, o in solved.items()
+        if (label == prefix or label.startswith(f"{prefix} from "))
+        and o.solution is not None
+        and o.solution.success
+    ]
+    return min(found, default=None)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -224,6 +239,8 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(record(label, solved[label]))
     wall = time.perf_counter() - t0
     print(f"wall time {wall:.0f} s")
+    if args.starts:
+        best = lowest_objective(solved, "table 3 / cot_walk") or best
     if args.figure is not None and best is not None:
         outcome = solved[best[1]]
         assert outcome.solution is not None and outcome.metrics is not None

@@ -305,3 +305,32 @@ def test_inertia_keeps_one_iterate_per_iteration_line(tmp_path: Path) -> None:
     assert len(iterates.x) == read["iterations"] + 1
     assert np.allclose(iterates.x[0], [0.5, 0.5], atol=0.02)  # the start, pushed inside
     assert np.allclose(iterates.x[-1], np.array(solved["x"]).ravel())
+
+
+def test_realism_draws_the_lowest_optimum_one_weight_vector_reached() -> None:
+    """With ``--starts`` the figure is of the converged solve of lowest objective among a
+    vector's cold solve and its starts; another vector's rows and failed solves are not."""
+    from types import SimpleNamespace
+
+    sys.path.insert(0, str(ROOT / "studies"))
+    from realism import lowest_objective
+
+    def outcome(objective: float | None, success: bool = True) -> Any:
+        solution = (
+            None if objective is None else SimpleNamespace(objective=objective, success=success)
+        )
+        return SimpleNamespace(solution=solution)
+
+    solved = {
+        "table 3 / cot_walk": outcome(6.52),
+        "table 3 / cot_walk from cot": outcome(6.40, success=False),
+        "table 3 / cot_walk from head_stability": outcome(6.50),
+        "table 3 / cot_walk from impact": outcome(None),
+        "table 3 / tracking_walk": outcome(2.36),
+        "alone cot": outcome(1.78),
+    }
+    assert lowest_objective(solved, "table 3 / cot_walk") == (
+        6.50,
+        "table 3 / cot_walk from head_stability",
+    )
+    assert lowest_objective(solved, "hand 0 / cot_walk") is None

@@ -20,6 +20,7 @@ time and iterations of each set, cold and warm, and the peak resident memory.
     python studies/benchmark_inner.py --vectors 10 --cot-led 8 --both-warm   # warm strategies
     python studies/benchmark_inner.py --vectors 0 --cot-led 8 --metabolic bhargava2004
     python studies/benchmark_inner.py --vectors 0 --cot-led 8 --speed 1.26   # the tuner's speed
+    python studies/benchmark_inner.py --vectors 0 --cot-led 8 --beside mumps_scaling=0
     python studies/benchmark_inner.py --only-moco --json FILE   # Moco's prediction, ~1 h
 
 With an epigraph ``cot`` (:data:`solver.metabolics.EPIGRAPH_MODELS`: a slack per muscle
@@ -28,7 +29,11 @@ records how far the slacks are from max(E, 0, m · 1 W/kg + Ẇ) and the ``cot``
 slacks beside the reported (smoothed) one.
 
 A figure for a machine is a median over solves measured side by side in one run; compare
-peers (another commit, another machine) by running this script on each.
+peers (another commit, another machine) by running this script on each. With ``--beside
+NAME=VALUE`` every solve of the vectors and Table 3 is solved again at once with those
+IPOPT options too, from the same start (recorded as start ``cold*`` or ``warm*``), and the
+summary gives the median of the paired wall-time ratios (beside over default), which a
+machine whose speed drifts between solves moves far less than two runs' medians.
 """
 
 from __future__ import annotations
@@ -169,6 +174,23 @@ def record(label: str, start: str, s: GaitSolution, runs: list[Run], problem: Bu
     )
 
 
+def paired_ratios(runs: list[Run], start: str) -> dict[str, float]:
+    """Median over the vectors solved both ways of ``start*``'s over ``start``'s wall time
+    and iterations (the solves of one label and start, in the order they ran)."""
+    base = {r.label: r for r in runs if r.start == start}
+    pairs = [(base[r.label], r) for r in runs if r.start == f"{start}*" and r.label in base]
+    if not pairs:
+        return {}
+    return {
+        "pairs": len(pairs),
+        "median_time_ratio": statistics.median(b.wall_time_s / a.wall_time_s for a, b in pairs),
+        "median_iteration_ratio": statistics.median(b.iterations / a.iterations for a, b in pairs),
+        "median_time_per_iteration_ratio": statistics.median(
+            (b.wall_time_s / b.iterations) / (a.wall_time_s / a.iterations) for a, b in pairs
+        ),
+    }
+
+
 def summarise(runs: list[Run], start: str) -> dict[str, Any]:
     sel = [r for r in runs if r.start == start]
     if not sel:
@@ -280,11 +302,22 @@ def main(argv: list[str] | None = None) -> int:
         metavar="NAME=VALUE",
         help="an IPOPT option over the defaults (repeatable), e.g. mu_strategy=monotone",
     )
+    parser.add_argument(
+        "--beside",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="solve every vector again with this IPOPT option too, side by side "
+        "(repeatable; recorded as start 'cold*' or 'warm*')",
+    )
     args = parser.parse_args(argv)
     if (args.moco or args.only_moco) and args.speed != SPEED:
         parser.error(f"--speed: the Moco comparison walks at its example's {SPEED} m/s")
+    if args.beside and args.both_warm:
+        parser.error("--beside and --both-warm both record their solves as 'warm*': pick one")
     try:
         ipopt = ipopt_options(args.ipopt)
+        beside = ipopt_options(args.beside)
     except ValueError as exc:
         parser.error(str(exc))
 
@@ -335,23 +368,30 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(args.seed)
     pool = [s for s in alone.values() if s.success]
 
-    # The same NLP with the other warm strategy (no rebuild), for side-by-side warm solves.
-    other = (
-        get_problem(
+    # The same NLP with the other warm strategy or the --beside options (no rebuild), for
+    # side-by-side solves.
+    other = problem
+    if args.both_warm:
+        other = get_problem(
             dataclasses.replace(problem.config, warm_to_polish=not problem.config.warm_to_polish)
         )
-        if args.both_warm
-        else problem
-    )
+    if beside:
+        other = get_problem(dataclasses.replace(problem.config, ipopt_options=ipopt + beside))
+        try:
+            other.solver("adaptive")
+        except ValueError as exc:
+            parser.error(f"--beside: {exc}")
 
     def cold_and_warm(label: str, w: dict[str, float]) -> None:
         cold = solve(problem, w, default, speed, mean, weight)
         record(label, "cold", cold, runs, problem)
+        if beside:
+            record(label, "cold*", solve(other, w, default, speed, mean, weight), runs, other)
         seed = guesses.closest_solution(pool, w)
         start = guesses.from_solution(problem, seed)
         warm = solve(problem, w, start, speed, mean, weight)
         record(label, "warm", warm, runs, problem)
-        if args.both_warm:
+        if args.both_warm or beside:
             record(label, "warm*", solve(other, w, start, speed, mean, weight), runs, other)
         # Only the default strategy's solves seed later ones: the sequence stays the same.
         pool.extend(s for s in (cold, warm) if s.success)
@@ -365,11 +405,15 @@ def main(argv: list[str] | None = None) -> int:
     table3["knee_ligament"] = TABLE3_KNEE_LIGAMENT
     t3 = solve(problem, table3, default, speed, mean, weight)
     record("table 3 / cot_walk", "cold", t3, runs, problem)
+    if beside:
+        t3_other = solve(other, table3, default, speed, mean, weight)
+        record("table 3 / cot_walk", "cold*", t3_other, runs, other)
     led_rng = np.random.default_rng([args.seed, 1])
     for i in range(args.cot_led):
         cold_and_warm(f"cot-led {i:2d}", cot_led_weights(led_rng, cot_walk))
 
     led = [r for r in runs if r.label.startswith("cot-led")]
+    rnd = [r for r in runs if r.label.startswith("random")]
     summary = {
         **header(commit),
         "mesh": args.mesh,
@@ -377,6 +421,7 @@ def main(argv: list[str] | None = None) -> int:
         "scheme": args.scheme,
         "metabolic_model": args.metabolic,
         "ipopt_options": dict(ipopt),
+        "beside_options": dict(beside),
         "single_criteria": {
             k: {
                 "success": s.success,
@@ -387,8 +432,8 @@ def main(argv: list[str] | None = None) -> int:
             }
             for k, s in alone.items()
         },
-        "random_cold": summarise([r for r in runs if r.label.startswith("random")], "cold"),
-        "random_warm": summarise([r for r in runs if r.label.startswith("random")], "warm"),
+        "random_cold": summarise(rnd, "cold"),
+        "random_warm": summarise(rnd, "warm"),
         "table3_cot_walk": next(
             {
                 "success": r.success,
@@ -403,10 +448,17 @@ def main(argv: list[str] | None = None) -> int:
         "cot_led_cold": summarise(led, "cold"),
         "cot_led_warm": summarise(led, "warm"),
         "warm_to_polish": args.warm_to_polish,
-        "random_warm_other_strategy": summarise(
-            [r for r in runs if r.label.startswith("random")], "warm*"
-        ),
-        "cot_led_warm_other_strategy": summarise(led, "warm*"),
+        # The other warm strategy (--both-warm) or the --beside options, side by side.
+        "random_warm_other": summarise(rnd, "warm*"),
+        "cot_led_warm_other": summarise(led, "warm*"),
+        "random_cold_other": summarise(rnd, "cold*"),
+        "cot_led_cold_other": summarise(led, "cold*"),
+        "table3_cold_other": summarise([r for r in runs if r.label.startswith("table 3")], "cold*"),
+        "paired_ratios": {
+            f"{name}_{start}": paired_ratios(sel, start)
+            for name, sel in (("random", rnd), ("cot_led", led))
+            for start in ("cold", "warm")
+        },
         "all_cold": summarise(runs, "cold"),
         "peak_rss_mib": peak_rss_mib(),
     }

@@ -334,3 +334,30 @@ def test_realism_draws_the_lowest_optimum_one_weight_vector_reached() -> None:
         "table 3 / cot_walk from head_stability",
     )
     assert lowest_objective(solved, "hand 0 / cot_walk") is None
+
+
+def test_benchmark_pairs_each_solve_with_its_beside_solve() -> None:
+    """``--beside``'s ratios are medians over the vectors solved both ways, each ratio of
+    one vector's two solves; a solve without its pair does not count."""
+    sys.path.insert(0, str(ROOT / "studies"))
+    from benchmark_inner import Run, paired_ratios
+
+    def run(label: str, start: str, seconds: float, iterations: int) -> Run:
+        return Run(label, start, True, "Solve_Succeeded", iterations, seconds, 1.0, True, 1.8)
+
+    runs = [
+        run("cot-led 0", "cold", 10.0, 100),
+        run("cot-led 0", "cold*", 8.0, 100),
+        run("cot-led 1", "cold", 20.0, 200),
+        run("cot-led 1", "cold*", 30.0, 250),
+        run("cot-led 2", "cold", 5.0, 50),
+        run("cot-led 2", "cold*", 4.5, 60),
+        run("cot-led 3", "cold", 7.0, 70),
+    ]
+    ratios = paired_ratios(runs, "cold")
+    assert ratios["pairs"] == 3
+    assert ratios["median_time_ratio"] == pytest.approx(0.9)  # of 0.8, 1.5, 0.9
+    assert ratios["median_iteration_ratio"] == pytest.approx(1.2)  # of 1, 1.25, 1.2
+    # Seconds per iteration: 0.08/0.1, 0.12/0.1, 0.075/0.1.
+    assert ratios["median_time_per_iteration_ratio"] == pytest.approx(0.8)
+    assert paired_ratios(runs, "warm") == {}

@@ -9,11 +9,12 @@ plantarflex the foot (the heel rocker). This script solves, on a base model
 (``--model``), its heel spheres moved back by each of ``--heel-shifts`` (their bottom at
 the same height) and, on a model with toe joints (``gait2d_toes``), with each of
 ``--toe-stiffness`` as the mtp springs' stiffness [N·m/rad] and ``--toe-viscosity`` as
-their viscosity [N·m·s/rad], with ``cot`` alone and with each ``--weights`` vector (the NLP's
-weights, as a study stores them in ``solver_weight/*``), and prints for each: overall R²,
-the ankle's R², its angle at heel strike, the plantarflexion after it (the first 15 % of
-the cycle), the push-off peak (40–75 %), stance, the pelvis's vertical excursion, the
-vertical GRF peak, the powers' R² and the toes' range of motion.
+their viscosity [N·m·s/rad], with ``cot`` alone and with each ``--weights`` vector (the
+NLP's weights, as a study stores them in ``solver_weight/*``; ``cot`` by ``--metabolic``),
+and prints for each: overall R², the ankle's R², its angle at heel strike, the
+plantarflexion after it (the first 15 % of the cycle), the push-off peak (40–75 %),
+stance, the pelvis's vertical excursion, the vertical GRF peak, the powers' R² and the
+toes' range of motion.
 
     python studies/ankle.py --model gait2d_locked_lumbar --heel-shifts 0,0.03,0.045 \\
         --weights cot=0.539,muscle_activity=1.637,head_stability=0.0523,\\
@@ -37,7 +38,7 @@ from typing import Any
 
 import numpy as np
 from heel_strike import HEELS, Variant, modified_model
-from records import vertical_grf_peak_bw, write_record
+from records import add_metabolic_argument, vertical_grf_peak_bw, write_record
 
 from solver import guess as guesses
 from solver.model import load_model, model_file
@@ -126,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--toe-viscosity", default=None, help="mtp spring viscosities")
     parser.add_argument("--weights", action="append", default=[], type=parse_weights)
+    add_metabolic_argument(parser)
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
 
@@ -163,7 +165,9 @@ def main(argv: list[str] | None = None) -> int:
                 springs=dict.fromkeys(springs, spring) if spring else {},
             )
             path = modified_model(variant, Path(tmp), base)
-            problem = get_problem(ProblemConfig(intervals=args.mesh, model_path=path))
+            problem = get_problem(
+                ProblemConfig(intervals=args.mesh, model_path=path, metabolic_model=args.metabolic)
+            )
             start = guesses.from_reference(problem, SPEED_M_S)
             for weights in weight_sets:
                 solution = solve(problem, weights, start, SPEED_M_S)
@@ -198,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
             rows,
             mesh=args.mesh,
             model=args.model,
+            metabolic_model=args.metabolic,
             speed_m_s=SPEED_M_S,
             wall_time_s=wall,
         )

@@ -32,8 +32,9 @@ A figure for a machine is a median over solves measured side by side in one run;
 peers (another commit, another machine) by running this script on each. With ``--beside
 NAME=VALUE`` every solve of the vectors and Table 3 is solved again at once with those
 IPOPT options too, from the same start (recorded as start ``cold*`` or ``warm*``), and the
-summary gives the median of the paired wall-time ratios (beside over default), which a
-machine whose speed drifts between solves moves far less than two runs' medians.
+summary gives the medians of the paired ratios (beside over default): each compares two
+solves run one after the other, not two runs that may be many minutes apart on a machine
+whose speed drifts.
 """
 
 from __future__ import annotations
@@ -103,7 +104,9 @@ def cot_led_weights(rng: np.random.Generator, scale: dict[str, float]) -> dict[s
     return {k: float(v / scale[k]) for k, v in normalised.items()}
 
 
-def ipopt_options(pairs: list[str]) -> tuple[tuple[str, str | float | int], ...]:
+def ipopt_options(
+    pairs: list[str], flag: str = "--ipopt"
+) -> tuple[tuple[str, str | float | int], ...]:
     """IPOPT options from ``NAME=VALUE`` strings; a number's value is passed as one.
 
     Raises
@@ -115,7 +118,7 @@ def ipopt_options(pairs: list[str]) -> tuple[tuple[str, str | float | int], ...]
     for pair in pairs:
         name, sep, value = pair.partition("=")
         if not sep or not name.strip():
-            raise ValueError(f"--ipopt wants NAME=VALUE, got {pair!r}")
+            raise ValueError(f"{flag} wants NAME=VALUE, got {pair!r}")
         number: str | float | int = value
         for kind in (int, float):
             try:
@@ -175,10 +178,12 @@ def record(label: str, start: str, s: GaitSolution, runs: list[Run], problem: Bu
 
 
 def paired_ratios(runs: list[Run], start: str) -> dict[str, float]:
-    """Median over the vectors solved both ways of ``start*``'s over ``start``'s wall time
-    and iterations (the solves of one label and start, in the order they ran)."""
-    base = {r.label: r for r in runs if r.start == start}
-    pairs = [(base[r.label], r) for r in runs if r.start == f"{start}*" and r.label in base]
+    """Medians over the vectors solved both ways, converged both times (in one iteration
+    or more), of ``start*``'s over ``start``'s wall time, iterations and time per
+    iteration (the two solves of a vector matched by its label)."""
+    counted = [r for r in runs if r.success and r.iterations > 0]
+    base = {r.label: r for r in counted if r.start == start}
+    pairs = [(base[r.label], r) for r in counted if r.start == f"{start}*" and r.label in base]
     if not pairs:
         return {}
     return {
@@ -317,7 +322,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--beside and --both-warm both record their solves as 'warm*': pick one")
     try:
         ipopt = ipopt_options(args.ipopt)
-        beside = ipopt_options(args.beside)
+        beside = ipopt_options(args.beside, "--beside")
     except ValueError as exc:
         parser.error(str(exc))
 
@@ -347,6 +352,20 @@ def main(argv: list[str] | None = None) -> int:
         problem.solver("adaptive")
     except ValueError as exc:
         parser.error(f"--ipopt: {exc}")
+    # The same NLP with the other warm strategy or the --beside options (no rebuild), for
+    # side-by-side solves.
+    other = problem
+    if args.both_warm:
+        other = get_problem(
+            dataclasses.replace(problem.config, warm_to_polish=not problem.config.warm_to_polish)
+        )
+    if beside:
+        other = get_problem(dataclasses.replace(problem.config, ipopt_options=ipopt + beside))
+        try:
+            other.solver("adaptive")
+        except ValueError as exc:
+            parser.error(f"--beside: {exc}")
+
     print(
         f"built {args.mesh} intervals ({args.scheme}) in {time.perf_counter() - t0:.1f} s; "
         f"{problem.lbx.size} variables, {problem.lbg.size} constraints",
@@ -367,20 +386,6 @@ def main(argv: list[str] | None = None) -> int:
 
     rng = np.random.default_rng(args.seed)
     pool = [s for s in alone.values() if s.success]
-
-    # The same NLP with the other warm strategy or the --beside options (no rebuild), for
-    # side-by-side solves.
-    other = problem
-    if args.both_warm:
-        other = get_problem(
-            dataclasses.replace(problem.config, warm_to_polish=not problem.config.warm_to_polish)
-        )
-    if beside:
-        other = get_problem(dataclasses.replace(problem.config, ipopt_options=ipopt + beside))
-        try:
-            other.solver("adaptive")
-        except ValueError as exc:
-            parser.error(f"--beside: {exc}")
 
     def cold_and_warm(label: str, w: dict[str, float]) -> None:
         cold = solve(problem, w, default, speed, mean, weight)

@@ -38,7 +38,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, get_args
 
-from records import braking_grf_peak_bw, vertical_grf_peak_bw, write_record
+from records import add_metabolic_argument, braking_grf_peak_bw, vertical_grf_peak_bw, write_record
 
 from solver.criteria import CRITERIA
 from tuner.definition import MODELS, StudyDefinition, parse_definition
@@ -144,18 +144,25 @@ def normalised_weights(
     return out
 
 
-def lowest_objective(solved: Mapping[str, TrialOutcome], prefix: str) -> tuple[float, str] | None:
-    """(objective, label) of the converged solve of lowest objective among those labelled
-    ``prefix`` or ``prefix from …`` (the optima one weight vector reached from its starts);
-    ``None`` where none converged."""
+def figure_label(
+    solved: Mapping[str, TrialOutcome], best_scoring: str | None, starts: bool
+) -> str | None:
+    """The solve ``--figure`` draws: with ``starts``, the converged and scored solve of
+    lowest objective among ``table 3 / cot_walk`` and its starts (the best optimum that
+    weight vector reached), else, or where none of those was scored, ``best_scoring``
+    (the best-scoring Table 3 normalisation)."""
+    prefix = "table 3 / cot_walk"
     found = [
         (o.solution.objective, label)
         for label, o in solved.items()
         if (label == prefix or label.startswith(f"{prefix} from "))
         and o.solution is not None
         and o.solution.success
+        and o.metrics is not None
     ]
-    return min(found, default=None)
+    if starts and found:
+        return min(found)[1]
+    return best_scoring
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -177,12 +184,7 @@ def main(argv: list[str] | None = None) -> int:
         type=parse_weights,
         help="a weight vector normalised by the cot walk, as cot=5,impact=1 (repeatable)",
     )
-    parser.add_argument(
-        "--metabolic",
-        default="bhargava2004",
-        choices=get_args(StudyDefinition.model_fields["metabolic_model"].annotation),
-        help="how cot enters the NLP (a study's metabolic_model; default %(default)s)",
-    )
+    add_metabolic_argument(parser)
     parser.add_argument(
         "--starts",
         action="store_true",
@@ -210,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         "tracking_walk": criteria_of("tracking"),
         "alone": {k: criteria_of(k)[k] for k in SINGLE},
     }
-    best: tuple[float, str] | None = None
+    best: tuple[float, str] | None = None  # (R², label) of the best-scoring normalisation
     for name in NORMALISATIONS:
         label = f"table 3 / {name}"
         try:
@@ -239,13 +241,6 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(record(label, solved[label]))
     wall = time.perf_counter() - t0
     print(f"wall time {wall:.0f} s")
-    if args.starts:
-        best = lowest_objective(solved, "table 3 / cot_walk") or best
-    if args.figure is not None and best is not None:
-        outcome = solved[best[1]]
-        assert outcome.solution is not None and outcome.metrics is not None
-        plot_evaluation(outcome.solution.cycle, ctx.normative, outcome.metrics, args.figure)
-        print(f"figure of {best[1]} in {args.figure}")
     if args.json is not None:
         write_record(
             args.json,
@@ -260,6 +255,12 @@ def main(argv: list[str] | None = None) -> int:
             normative=ctx.normative.name,
             scales=scales,
         )
+    drawn = figure_label(solved, None if best is None else best[1], args.starts)
+    if args.figure is not None and drawn is not None:
+        outcome = solved[drawn]
+        assert outcome.solution is not None and outcome.metrics is not None
+        plot_evaluation(outcome.solution.cycle, ctx.normative, outcome.metrics, args.figure)
+        print(f"figure of {drawn} in {args.figure}")
     return 0
 
 

@@ -1,20 +1,33 @@
 """What the solving studies record of a run: its gaits' GRF peaks and its JSON file.
 
 One definition of each, so that the figures of ``realism.py`` and ``ankle.py`` compare
-(the same peak, in the same body weights) and their files share one layout.
+(the same peak, in the same body weights) and their files share one layout; and their
+one ``--metabolic`` option.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 from provenance import git_commit
 
 from solver.solution import STANDARD_GRAVITY, FloatArray, GaitCycle
+from tuner.definition import StudyDefinition
+
+
+def add_metabolic_argument(parser: argparse.ArgumentParser) -> None:
+    """``--metabolic``: how ``cot`` enters the NLP, one of a study's ``metabolic_model``s."""
+    parser.add_argument(
+        "--metabolic",
+        default="bhargava2004",
+        choices=get_args(StudyDefinition.model_fields["metabolic_model"].annotation),
+        help="how cot enters the NLP (a study's metabolic_model; default %(default)s)",
+    )
 
 
 def _both_feet_bw(cycle: GaitCycle, column: int) -> FloatArray:

@@ -442,6 +442,34 @@ def test_fixed_pelvis_offset() -> None:
     assert shifted.pelvis_tilt_offset_deg == 11.0
 
 
+def test_pelvis_tilt_offset_is_reported_with_the_metrics() -> None:
+    """Scored by shape, the pelvis tilt's absolute level is not in any R² or RMSE: the
+    offset that aligned it (normative mean minus the predicted mean, in degrees) comes
+    with the metrics, so that a tilt wandering off shows. Tilting the pelvis 0.1 rad
+    further back (anterior tilt is −pelvis_tilt) moves it by 0.1 rad in degrees and
+    leaves every R² as it was."""
+    from dataclasses import replace
+
+    ns = load_normative()
+    half = _half_cycle_from_norm(ns, start=0.0)
+    q = half.coordinates.copy()
+    q[:, COORDS.index("pelvis_tilt")] += 0.1
+    level, tilted = (
+        evaluate(assemble_full_cycle(h), ns) for h in (half, replace(half, coordinates=q))
+    )
+    raw = predicted_curves(assemble_full_cycle(half), ns, pelvis_tilt_offset_deg=0.0)
+    k = ns.index("pelvis_tilt_anterior")
+    expected = float(np.mean(ns.mean[k]) - np.mean(raw.curve("pelvis_tilt_anterior")))
+    assert level.pelvis_tilt_offset_deg == pytest.approx(expected, abs=1e-9)
+    assert tilted.pelvis_tilt_offset_deg - level.pelvis_tilt_offset_deg == pytest.approx(
+        math.degrees(0.1), abs=1e-9
+    )
+    assert tilted.as_flat_dict()["evaluation/pelvis_tilt_offset_deg"] == pytest.approx(
+        tilted.pelvis_tilt_offset_deg
+    )
+    assert tilted.r2_overall == pytest.approx(level.r2_overall, abs=1e-12)
+
+
 def test_missing_muscle_named() -> None:
     ns = load_normative()
     half = _half_cycle_from_norm(ns, start=0.0)

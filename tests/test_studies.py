@@ -6,6 +6,7 @@ the stored trials, recomputed here."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import subprocess
@@ -308,37 +309,39 @@ def test_inertia_keeps_one_iterate_per_iteration_line(tmp_path: Path) -> None:
 
 
 def test_realism_draws_the_lowest_optimum_one_weight_vector_reached() -> None:
-    """With ``--starts`` the figure is of the converged solve of lowest objective among a
-    vector's cold solve and its starts; another vector's rows and failed solves are not."""
+    """With ``--starts`` the figure is of the converged, scored solve of lowest objective
+    among Table 3 / cot_walk's cold solve and its starts; another vector's rows, failed
+    solves and a solve that was not scored (no walk) are passed over. Without
+    ``--starts``, or where none qualifies, the best-scoring normalisation's."""
     from types import SimpleNamespace
 
     sys.path.insert(0, str(ROOT / "studies"))
-    from realism import lowest_objective
+    from realism import figure_label
 
-    def outcome(objective: float | None, success: bool = True) -> Any:
+    def outcome(objective: float | None, success: bool = True, scored: bool = True) -> Any:
         solution = (
             None if objective is None else SimpleNamespace(objective=objective, success=success)
         )
-        return SimpleNamespace(solution=solution)
+        return SimpleNamespace(solution=solution, metrics=object() if scored else None)
 
     solved = {
         "table 3 / cot_walk": outcome(6.52),
         "table 3 / cot_walk from cot": outcome(6.40, success=False),
+        "table 3 / cot_walk from muscle_activity": outcome(6.45, scored=False),
         "table 3 / cot_walk from head_stability": outcome(6.50),
         "table 3 / cot_walk from impact": outcome(None),
         "table 3 / tracking_walk": outcome(2.36),
         "alone cot": outcome(1.78),
     }
-    assert lowest_objective(solved, "table 3 / cot_walk") == (
-        6.50,
-        "table 3 / cot_walk from head_stability",
-    )
-    assert lowest_objective(solved, "hand 0 / cot_walk") is None
+    best = "table 3 / tracking_walk"
+    assert figure_label(solved, best, starts=True) == "table 3 / cot_walk from head_stability"
+    assert figure_label(solved, best, starts=False) == best
+    assert figure_label({"alone cot": outcome(1.78)}, best, starts=True) == best
 
 
 def test_benchmark_pairs_each_solve_with_its_beside_solve() -> None:
     """``--beside``'s ratios are medians over the vectors solved both ways, each ratio of
-    one vector's two solves; a solve without its pair does not count."""
+    one vector's two solves; a solve without its pair, or that failed, does not count."""
     sys.path.insert(0, str(ROOT / "studies"))
     from benchmark_inner import Run, paired_ratios
 
@@ -353,6 +356,8 @@ def test_benchmark_pairs_each_solve_with_its_beside_solve() -> None:
         run("cot-led 2", "cold", 5.0, 50),
         run("cot-led 2", "cold*", 4.5, 60),
         run("cot-led 3", "cold", 7.0, 70),
+        run("cot-led 4", "cold", 7.0, 70),
+        dataclasses.replace(run("cot-led 4", "cold*", 70.0, 2000), success=False),
     ]
     ratios = paired_ratios(runs, "cold")
     assert ratios["pairs"] == 3

@@ -65,17 +65,25 @@ def test_achilles_model_reproduces_the_committed_file_and_opensim() -> None:
     )
 
 
-@pytest.mark.opensim
-def test_achilles_model_with_locked_lumbar_reproduces_the_committed_file_and_opensim() -> None:
-    """The compliant tendons with the lumbar joint welded (Veerkamp et al.'s 9 degrees of
-    freedom): the same two checks, and the model is the compliant one less the lumbar."""
-    locked = BUILTIN_MODELS["gait2d_achilles_locked_lumbar"]
-    check_import_and_opensim(
-        ACHILLES_OSIM, locked, "compliant tendon equilibrium residual", locked=("lumbar",)
-    )
-    model, achilles = load_model(locked), load_model(BUILTIN_MODELS["gait2d_achilles"])
+def test_achilles_model_with_locked_lumbar_is_the_compliant_one_less_the_lumbar() -> None:
+    """Veerkamp et al.'s 9 degrees of freedom with compliant triceps surae tendons: the
+    compliant model's coordinates but the lumbar, its tendons, no lumbar actuator."""
+    model = load_model(BUILTIN_MODELS["gait2d_achilles_locked_lumbar"])
+    achilles = load_model(BUILTIN_MODELS["gait2d_achilles"])
     assert model.coordinate_names == tuple(n for n in achilles.coordinate_names if n != "lumbar")
     assert model.compliant_muscle_names == TRICEPS and model.actuators == ()
+
+
+@pytest.mark.opensim
+def test_achilles_model_with_locked_lumbar_reproduces_the_committed_file_and_opensim() -> None:
+    """The import of the compliant model with the lumbar joint welded gives the committed
+    JSON, and every row of the OpenSim check passes on it."""
+    check_import_and_opensim(
+        ACHILLES_OSIM,
+        BUILTIN_MODELS["gait2d_achilles_locked_lumbar"],
+        "compliant tendon equilibrium residual",
+        locked=("lumbar",),
+    )
 
 
 @pytest.fixture(scope="module")

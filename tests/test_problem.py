@@ -459,9 +459,11 @@ def test_pinned_variables_are_reported_for_every_solve(
     assert f"warning: {path}: {expected}" in capsys.readouterr().err
 
 
-def test_locked_lumbar_model_walks_from_the_reference() -> None:
-    """The 9-degree-of-freedom model (lumbar locked, no lumbar actuator) solves from the
-    reference walk's columns of its own coordinates, and a study definition selects it."""
+@pytest.mark.parametrize("name", ["gait2d_locked_lumbar", "gait2d_achilles_locked_lumbar"])
+def test_locked_lumbar_model_walks_from_the_reference(name: str) -> None:
+    """The 9-degree-of-freedom models (lumbar locked, no lumbar actuator; rigid or
+    compliant Achilles tendons) solve from the reference walk's columns of their own
+    coordinates, and a study definition selects them."""
     from tuner.definition import parse_definition
     from tuner.objective import build_context
 
@@ -471,12 +473,12 @@ def test_locked_lumbar_model_walks_from_the_reference() -> None:
                 "name": "l",
                 "criteria": ["cot", "impact"],
                 "mesh": MESH,
-                "model": "gait2d_locked_lumbar",
+                "model": name,
             }
         ),
         {"cot": 1.0, "impact": 1.0},
     )
-    assert context.config.model_path == str(BUILTIN_MODELS["gait2d_locked_lumbar"])
+    assert context.config.model_path == str(BUILTIN_MODELS[name])
     locked = context.problem
     assert "lumbar" not in locked.model.coordinate_names and not locked.model.actuators
     sol = solve(locked, {"muscle_activity": 1.0}, context.cold_guess, SPEED)

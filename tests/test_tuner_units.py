@@ -515,3 +515,27 @@ def test_a_study_chooses_cots_formulation() -> None:
         parse_definition(
             {"name": "x", "criteria": ["cot"], "metabolic_model": "umberger"}, "a study"
         )
+
+
+def test_a_trial_beats_before_it_samples_so_its_death_is_found(tmp_path: Path) -> None:
+    """Optuna finds a trial stale only from its heartbeats: one killed before its first
+    beat stays running for ever. ``beat_now`` (the objective's first step) records one at
+    once, so that a trial killed while it samples is found stale after the grace period.
+    Optuna's own stale-trial check is the oracle; a storage without heartbeats is left
+    alone."""
+    import time
+
+    from optuna.trial import TrialState
+
+    backend = optuna.storages.RDBStorage(
+        f"sqlite:///{tmp_path / 'beat.db'}", heartbeat_interval=1, grace_period=1
+    )
+    study = optuna.create_study(storage=backend)
+    silent, beaten = study.ask(), study.ask()
+    storage.beat_now(beaten)
+    time.sleep(2.5)
+    optuna.storages.fail_stale_trials(study)
+    states = {t.number: t.state for t in study.get_trials(deepcopy=False)}
+    assert states == {silent.number: TrialState.RUNNING, beaten.number: TrialState.FAIL}
+    plain = optuna.create_study(storage=optuna.storages.InMemoryStorage())
+    storage.beat_now(plain.ask())  # no heartbeats there: nothing to record, no error

@@ -455,6 +455,19 @@ def upload(study: optuna.Study, target: optuna.Trial | optuna.Study, path: Path,
     return artifact
 
 
+def beat_now(trial: optuna.Trial) -> None:
+    """Record ``trial``'s heartbeat at once, where its storage keeps heartbeats.
+
+    Optuna's heartbeat thread records the first beat when it first runs, which a trial
+    busy sampling its weights and building its solve may not let it do for a while; a
+    trial whose worker dies before any beat is never found stale, so the workers waiting
+    for it to meet the budget would wait for ever.
+    """
+    backend: Any = trial.storage
+    if getattr(backend, "get_heartbeat_interval", lambda: None)() is not None:
+        backend.record_heartbeat(trial._trial_id)
+
+
 def artifact_id(system_attrs: Mapping[str, Any], filename: str) -> str | None:
     """The id of the artifact named ``filename`` among a trial's or study's system
     attributes (Optuna keeps each artifact's metadata there as JSON), the newest if

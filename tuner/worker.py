@@ -301,6 +301,7 @@ def make_objective(
             # Pruned, not failed: it never ran, and Optuna logs a failure's traceback.
             storage.set_trial_system_attr(trial, SURPLUS_ATTR, True)
             raise optuna.TrialPruned(f"trial {trial.number}: the study's budget is met")
+        storage.beat_now(trial)
         storage.set_trial_system_attr(trial, storage.WORKER_ATTR, worker_id())
         normalised = space.suggest(trial, definition) if weights is None else dict(weights)
         warm = start(space.solver_weights(normalised, context.scales))

@@ -276,7 +276,13 @@ class BuiltProblem:
             try:
                 found = ca.nlpsol("gait", "ipopt", self.nlp, opts)
             except RuntimeError as exc:
-                # CasADi checks the names (not the values) of IPOPT's options here.
+                # CasADi checks the options' names here, and IPOPT their values.
+                if "Invalid options were detected by Ipopt" in str(exc):
+                    given = ", ".join(f"{k}={v!r}" for k, v in self.config.ipopt_options)
+                    raise ValueError(
+                        f"ipopt_options: IPOPT refused a value among {given or 'the defaults'}"
+                        " (its message above gives the option's range)"
+                    ) from None
                 if "No such IPOPT option" not in str(exc):
                     raise
                 unknown = str(exc).rsplit("No such IPOPT option:", 1)[1].strip()

@@ -348,10 +348,6 @@ def main(argv: list[str] | None = None) -> int:
             warm_to_polish=args.warm_to_polish,
         )
     )
-    try:
-        problem.solver("adaptive")
-    except ValueError as exc:
-        parser.error(f"--ipopt: {exc}")
     # The same NLP with the other warm strategy or the --beside options (no rebuild), for
     # side-by-side solves.
     other = problem
@@ -361,10 +357,12 @@ def main(argv: list[str] | None = None) -> int:
         )
     if beside:
         other = get_problem(dataclasses.replace(problem.config, ipopt_options=ipopt + beside))
+    # CasADi checks the options' names when it builds a solver: before any solve.
+    for built, flag in ((problem, "--ipopt"), (other, "--beside")):
         try:
-            other.solver("adaptive")
+            built.solver("adaptive")
         except ValueError as exc:
-            parser.error(f"--beside: {exc}")
+            parser.error(f"{flag}: {exc}")
 
     print(
         f"built {args.mesh} intervals ({args.scheme}) in {time.perf_counter() - t0:.1f} s; "

@@ -24,7 +24,7 @@ def add_metabolic_argument(parser: argparse.ArgumentParser) -> None:
     """``--metabolic``: how ``cot`` enters the NLP, one of a study's ``metabolic_model``s."""
     parser.add_argument(
         "--metabolic",
-        default="bhargava2004",
+        default=StudyDefinition.model_fields["metabolic_model"].default,
         choices=get_args(StudyDefinition.model_fields["metabolic_model"].annotation),
         help="how cot enters the NLP (a study's metabolic_model; default %(default)s)",
     )

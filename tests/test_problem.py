@@ -384,6 +384,12 @@ def test_an_unknown_ipopt_option_is_named() -> None:
     bad = get_problem(ProblemConfig(intervals=MESH, ipopt_options=(("mu_stratgy", "monotone"),)))
     with pytest.raises(ValueError, match="ipopt_options: IPOPT has no option 'mu_stratgy'"):
         bad.solver("adaptive")
+    # A value outside IPOPT's range (0…7 for this one) is refused in one line too.
+    out_of_range = get_problem(
+        ProblemConfig(intervals=MESH, ipopt_options=(("mumps_permuting_scaling", 99),))
+    )
+    with pytest.raises(ValueError, match="IPOPT refused a value among mumps_permuting_scaling=99"):
+        out_of_range.solver("adaptive")
 
 
 def test_no_retry_when_asked(problem: BuiltProblem) -> None:

@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
 
     unscaled = build_context(definition, {k: 1.0 for k in definition.criteria})
     mean, weight = unscaled.tracking_targets
-    cold = get_problem(budget_config(unscaled, warm=False, wall_time_left_s=None))
+    cold = get_problem(budget_config(unscaled, start="reference", wall_time_left_s=None))
     t0 = time.perf_counter()
     reference = solve(
         cold,
@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     scales, _ = scales_from(definition, {"reference": reference.criteria})
     context = build_context(definition, scales)
-    warm_config = budget_config(context, warm=True, wall_time_left_s=None)
+    warm_config = budget_config(context, start="warm", wall_time_left_s=None)
     start = guesses.from_solution(cold, reference)
     variants: dict[str, tuple[Any, ...]] = {f"mu_init {m:g}": (("mu_init", m),) for m in mus}
     variants[NO_MULTIPLIERS] = ()

@@ -219,6 +219,24 @@ def test_a_trial_warm_from_a_gait_without_cot_gets_the_cold_budget() -> None:
     assert outcome.iterations > 1
 
 
+def test_a_failed_start_from_a_gait_without_cot_is_not_retried() -> None:
+    """The solve from the reference walk that follows is its retry: with every IPOPT run
+    cut to 5 iterations the trial runs 5 from the gait, 5 + 5 from the reference walk
+    (first attempt and retry), then the smoothed fallback's 5 + 5: 25, not 30."""
+    from tuner.objective import WarmStart, build_context, run_trial
+
+    full = build_context(epigraph_study("epigraph-gait"), {"cot": 1.0, "muscle_activity": 1.0})
+    source = run_trial(full, {"muscle_activity": 1.0})
+    assert source.solution is not None and source.solution.success
+    cut = epigraph_study("epigraph-gait-cut", budget={"iterations": 5, "warm_iterations": 1})
+    context = build_context(cut, {"cot": 1.0, "muscle_activity": 1.0})
+    start = WarmStart(source.solution, 0)
+    outcome = run_trial(context, {"cot": 1.0, "muscle_activity": 1.0}, start)
+    assert outcome.warm_attempted and not outcome.warm_multipliers and not outcome.warm_used
+    assert outcome.fallback_used
+    assert outcome.iterations == 25
+
+
 def test_a_trial_whose_epigraph_fails_solves_the_smoothed_counterpart(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:

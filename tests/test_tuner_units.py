@@ -492,7 +492,7 @@ def test_a_study_budget_sets_how_warm_starts_end() -> None:
     polished = load_definition(STUDIES / "realism_search_gait2d.yaml")
     for definition, expected in ((direct, True), (polished, False)):
         context = build_context(definition, {})
-        warm = budget_config(context, warm=True, wall_time_left_s=None)
+        warm = budget_config(context, start="warm", wall_time_left_s=None)
         assert warm.warm_to_polish is expected
         assert warm.max_iterations == definition.budget.warm_iterations and not warm.retry
 

@@ -109,9 +109,10 @@ class Budget(BaseModel):
 
     Attributes
     ----------
-    iterations : IPOPT iterations of a cold solve (and again of its retry; a warm start
-        without usable multipliers and an epigraph ``cot``'s smoothed fallback are cold
-        solves).
+    iterations : IPOPT iterations of a cold solve from the reference walk (and again of
+        its retry; an epigraph ``cot``'s smoothed fallback is one), and of a start from a
+        previous solve's gait without usable multipliers (not retried: the solve from
+        the reference walk follows).
     wall_time_s : wall time of the whole trial [s], warm and cold solves together (each
         IPOPT run gets what is left); ``None`` for no limit.
     warm_iterations : iterations of a warm start (one with its source's multipliers:

@@ -218,23 +218,38 @@ def build_context(definition: StudyDefinition, scales: Mapping[str, float]) -> S
     return StudyContext(definition, normative, tracking, speed, config, dict(scales))
 
 
+#: What a trial's solve starts from, which sets its budget (:func:`budget_config`):
+#: ``warm``, a previous solve with its multipliers; ``gait``, a previous solve's gait
+#: without usable multipliers (a cold start from it); ``reference``, the reference walk.
+START_KINDS = ("warm", "gait", "reference")
+
+
 def budget_config(
-    context: StudyContext, *, warm: bool, wall_time_left_s: float | None
+    context: StudyContext, *, start: str, wall_time_left_s: float | None
 ) -> ProblemConfig:
     """IPOPT settings of one of a trial's solves; the same NLP, so no rebuild.
 
     Parameters
     ----------
     context : the study's context (its definition's ``budget``).
-    warm : a warm start (capped at ``warm_iterations``, not retried), else a cold solve
-        (``iterations``, retried).
+    start : one of :data:`START_KINDS`. A ``warm`` start is capped at
+        ``warm_iterations``, the others get ``iterations``; only a solve from the
+        ``reference`` walk is retried: a failed start from a previous solve is followed
+        by one from the reference walk, its retry in effect.
     wall_time_left_s : the wall time the trial has left [s] (``None``: no limit).
+
+    Raises
+    ------
+    ValueError
+        An unknown ``start``.
     """
+    if start not in START_KINDS:
+        raise ValueError(f"unknown start {start!r}; known: {START_KINDS}")
     budget = context.definition.budget
     return dataclasses.replace(
         context.config,
-        max_iterations=budget.warm_iterations if warm else budget.iterations,
-        retry=not warm,
+        max_iterations=budget.warm_iterations if start == "warm" else budget.iterations,
+        retry=start == "reference",
         max_wall_time_s=wall_time_left_s,
         warm_to_polish=budget.warm_to_polish,
     )
@@ -245,11 +260,11 @@ def _solve(
     weights: dict[str, float],
     guess: Guess,
     *,
-    warm: bool,
+    start: str,
     wall_time_left_s: float | None,
 ) -> GaitSolution:
-    """One solve of the trial (warm or cold) with its budget's IPOPT settings."""
-    config = budget_config(context, warm=warm, wall_time_left_s=wall_time_left_s)
+    """One solve of the trial with the IPOPT settings of its ``start`` and budget."""
+    config = budget_config(context, start=start, wall_time_left_s=wall_time_left_s)
     mean, weight = context.tracking_targets
     return solve(get_problem(config), weights, guess, context.speed_m_s, mean, weight)
 
@@ -317,7 +332,8 @@ def run_trial(
 
     A warm start with its IPOPT multipliers (see :func:`solver.problem.takes_multipliers`)
     gets ``budget.warm_iterations``, one without them the cold budget from the source's
-    gait; when it does not converge (or returns a non-finite point),
+    gait, without a retry (the solve from the reference walk is its retry); when it
+    does not converge (or returns a non-finite point),
     the trial solves again cold from the reference walk with ``budget.iterations`` and a
     retry. Where that fails too and ``cot`` is an epigraph that weighs, the trial solves
     its smoothed counterpart cold, with the same budget (:attr:`StudyContext.fallback`;
@@ -339,11 +355,11 @@ def run_trial(
     non_finite: NonFiniteSolutionError | None = None
     warm_used = False
 
-    def attempt(guess: Guess, warm: bool, on: StudyContext = context) -> GaitSolution | None:
+    def attempt(guess: Guess, start: str, on: StudyContext = context) -> GaitSolution | None:
         nonlocal iterations, non_finite
         left = None if wall_budget is None else max(wall_budget - (time.perf_counter() - t0), 1e-3)
         try:
-            result = _solve(on, weights, guess, warm=warm, wall_time_left_s=left)
+            result = _solve(on, weights, guess, start=start, wall_time_left_s=left)
         except NonFiniteSolutionError as exc:
             iterations += exc.iterations
             non_finite = exc
@@ -356,7 +372,7 @@ def run_trial(
     if start is not None:
         warm_guess = guesses.from_solution(context.problem, start.solution)
         warm_multipliers = takes_multipliers(context.problem, weights, warm_guess)
-        solution = attempt(warm_guess, warm_multipliers)
+        solution = attempt(warm_guess, "warm" if warm_multipliers else "gait")
         warm_used = solution is not None and solution.success
         if not warm_used:
             log.info(
@@ -371,7 +387,7 @@ def run_trial(
         return wall_budget is not None and time.perf_counter() - t0 >= wall_budget
 
     if not warm_used and not over_time():
-        solution = attempt(context.cold_guess, False)
+        solution = attempt(context.cold_guess, "reference")
     solved_on = context
     fallback = context.fallback
     # Where cot does not weigh, the epigraph's slacks are inert: the counterpart's NLP
@@ -383,7 +399,7 @@ def run_trial(
             "the epigraph cot ended with %s cold; solving its smoothed counterpart",
             "a non-finite point" if solution is None else solution.status,
         )
-        solution = attempt(fallback.cold_guess, False, fallback)
+        solution = attempt(fallback.cold_guess, "reference", fallback)
         solved_on = fallback
     failure: FailureClass
     reasons: tuple[str, ...]

@@ -29,9 +29,17 @@ other, nearby optima), but the first trial factorisation of an iteration is the 
 one, which a large enough δ̄ makes fail less often — at the cost of a step further from
 Newton's.
 
+With ``--warm N``, the first N of ``benchmark_inner.py``'s ``cot``-led vectors (its seed
+and draws) are solved warm, with each first μ of ``--warm-mu``: from the ``cot`` walk
+(solved and polished as a study's source is), a start far from their optima, and from
+the optimum of a neighbouring vector (each weight times exp(``--near-spread`` · N(0, 1)),
+solved warm from the ``cot`` walk), a start near them as a tuner's nearest trial is.
+
     python studies/inertia.py --mesh 50 --metabolic bhargava2004_epigraph \\
         --shifts 1e-5,1e-4,1e-3 --json studies/results/inertia_epigraph.json
     python studies/inertia.py --mesh 50 --json studies/results/inertia_smoothed.json
+    python studies/inertia.py --mesh 50 --metabolic bhargava2004_epigraph --warm 8 \
+        --warm-mu 1e-7,1e-6,1e-5 --json studies/results/inertia_warm_epigraph.json
 """
 
 from __future__ import annotations
@@ -39,23 +47,31 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import re
+import statistics
 import sys
 import tempfile
 import time
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
-from benchmark_inner import TABLE3, TABLE3_KNEE_LIGAMENT, add_metabolic_argument
+from benchmark_inner import (
+    RANDOM_CRITERIA,
+    TABLE3,
+    TABLE3_KNEE_LIGAMENT,
+    add_metabolic_argument,
+    cot_led_weights,
+)
 from provenance import git_commit, header, write_summary
 
 from solver import guess as guesses
 from solver.bounds import check_speed
+from solver.config import POLISH_TOLERANCE
 from solver.layout import DURATION
-from solver.problem import BuiltProblem, ProblemConfig, get_problem, solve
+from solver.problem import BuiltProblem, Guess, ProblemConfig, get_problem, solve
 from solver.solving import EPIGRAPH_COMPLEMENTARITY, EPIGRAPH_MU_INIT
 from tuner.inner import targets
 from tuner.normative import load_normative
@@ -289,6 +305,68 @@ def shifts(text: str) -> list[float]:
     return values
 
 
+def mus(text: str) -> list[float]:
+    """``--warm-mu``: comma-separated first μ > 0."""
+    values = shifts(text)
+    if any(v <= 0 for v in values):
+        raise ValueError(text)
+    return values
+
+
+def warm_rows(
+    args: argparse.Namespace,
+    config: ProblemConfig,
+    solve_logged: Callable[..., dict[str, float]],
+    rows: dict[str, dict[str, Any]],
+    guess: Guess,
+    speed: float,
+    mean: np.ndarray,
+    weight: np.ndarray,
+) -> dict[str, Any]:
+    """The ``--warm`` solves (labelled ``cot-led i, far|near, μ m``, logged by
+    ``solve_logged`` into ``rows``) and, by start and first μ, how many converged and the
+    medians of their iterations and of their steps' share that the
+    fraction-to-the-boundary rule cut (empty without ``--warm``)."""
+    if not args.warm:
+        return {}
+    sources = get_problem(dataclasses.replace(config, polish_tolerance=POLISH_TOLERANCE))
+    cot = solve(sources, {"cot": 1.0}, guess, speed, mean, weight)
+    if not cot.success:
+        raise RuntimeError(f"the cot walk to start from did not converge: {cot.status}")
+    far = guesses.from_solution(sources, cot)
+    scale = {k: cot.criteria[k] for k in RANDOM_CRITERIA}
+    draws = np.random.default_rng([args.seed, 1])
+    spread = np.random.default_rng([args.seed, 2])
+    results: dict[str, list[tuple[bool, int, float]]] = {}
+    for i in range(args.warm):
+        weights = cot_led_weights(draws, scale)
+        factors = np.exp(args.near_spread * spread.standard_normal(len(weights)))
+        neighbour = {k: v * float(f) for (k, v), f in zip(weights.items(), factors, strict=True)}
+        near = solve(sources, neighbour, far, speed, mean, weight)
+        starts = {
+            "far": far,
+            **({"near": guesses.from_solution(sources, near)} if near.success else {}),
+        }
+        for where, start in starts.items():
+            for mu in args.warm_mu:
+                label = f"cot-led {i}, {where}, μ {mu:g}"
+                solve_logged(label, weights, ipopt=(("mu_init", mu),), start=start)
+                row = rows[label]
+                cut = row["boundary_cut"] / max(row["iterations"], 1)
+                results.setdefault(f"{where}, μ {mu:g}", []).append(
+                    (row["success"], row["iterations"], cut)
+                )
+    return {
+        key: {
+            "converged": sum(ok for ok, _, _ in runs),
+            "of": len(runs),
+            "median_iterations": statistics.median(n for _, n, _ in runs),
+            "median_boundary_cut_share": statistics.median(c for _, _, c in runs),
+        }
+        for key, runs in results.items()
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -302,6 +380,15 @@ def main(argv: list[str] | None = None) -> int:
         default=[],
         help="comma-separated Hessian shifts δ̄ for cot alone, e.g. 1e-5,1e-4,1e-3",
     )
+    parser.add_argument("--warm", type=int, default=0, help="cot-led vectors solved warm")
+    parser.add_argument(
+        "--warm-mu",
+        type=mus,
+        default=[EPIGRAPH_MU_INIT["warm"]],
+        help="comma-separated first μ of the warm solves",
+    )
+    parser.add_argument("--near-spread", type=float, default=0.3)
+    parser.add_argument("--seed", type=int, default=0, help="benchmark_inner.py's --seed")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
     try:
@@ -330,6 +417,7 @@ def main(argv: list[str] | None = None) -> int:
             shift: float = 0.0,
             duration_s: float | None = None,
             ipopt: tuple[tuple[str, str | float | int], ...] = (),
+            start: Guess = guess,
         ) -> dict[str, float]:
             log = Path(tmp) / f"{len(rows)}.txt"
             problem = get_problem(
@@ -354,7 +442,7 @@ def main(argv: list[str] | None = None) -> int:
                 lbx[at] = ubx[at] = duration_s
                 problem = dataclasses.replace(problem, lbx=lbx, ubx=ubx)
             t0 = time.perf_counter()
-            s = solve(problem, weights, guess, speed, mean, weight)
+            s = solve(problem, weights, start, speed, mean, weight)
             row = {
                 "weights": weights,
                 "hessian_shift": shift,
@@ -399,6 +487,7 @@ def main(argv: list[str] | None = None) -> int:
         # The per-distance normalisation's share: T fixed at the start's, so that cot's
         # division by the stride is by a constant and the start is the same point.
         solve_logged("cot, T fixed", {"cot": 1.0}, duration_s=rows["cot"]["start_duration_s"])
+        warm = warm_rows(args, config, solve_logged, rows, guess, speed, mean, weight)
 
     summary = {
         **header(commit),
@@ -406,6 +495,7 @@ def main(argv: list[str] | None = None) -> int:
         "speed_m_s": speed,
         "metabolic_model": args.metabolic,
         "solves": rows,
+        "warm": warm,
     }
     if args.json:
         write_summary(args.json, summary)

@@ -366,3 +366,13 @@ def test_benchmark_pairs_each_solve_with_its_beside_solve() -> None:
     # Seconds per iteration: 0.08/0.1, 0.12/0.1, 0.075/0.1.
     assert ratios["median_time_per_iteration_ratio"] == pytest.approx(0.8)
     assert paired_ratios(runs, "warm") == {}
+
+
+def test_inertia_warm_mu_list_takes_positive_values_only() -> None:
+    sys.path.insert(0, str(ROOT / "studies"))
+    from inertia import mus
+
+    assert mus("1e-7,1e-6,1e-5") == [1e-7, 1e-6, 1e-5]
+    for bad in ("1e-7,0", "-1e-6", "1e-7,x"):
+        with pytest.raises(ValueError):
+            mus(bad)

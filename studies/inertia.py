@@ -38,7 +38,7 @@ solved warm from the ``cot`` walk), a start near them as a tuner's nearest trial
     python studies/inertia.py --mesh 50 --metabolic bhargava2004_epigraph \\
         --shifts 1e-5,1e-4,1e-3 --json studies/results/inertia_epigraph.json
     python studies/inertia.py --mesh 50 --json studies/results/inertia_smoothed.json
-    python studies/inertia.py --mesh 50 --metabolic bhargava2004_epigraph --warm 8 \
+    python studies/inertia.py --mesh 50 --metabolic bhargava2004_epigraph --warm 8 \\
         --warm-mu 1e-7,1e-6,1e-5 --json studies/results/inertia_warm_epigraph.json
 """
 
@@ -306,9 +306,9 @@ def shifts(text: str) -> list[float]:
 
 
 def mus(text: str) -> list[float]:
-    """``--warm-mu``: comma-separated first μ > 0."""
+    """``--warm-mu``: comma-separated first μ > 0, each once."""
     values = shifts(text)
-    if any(v <= 0 for v in values):
+    if any(v <= 0 for v in values) or len(set(values)) != len(values):
         raise ValueError(text)
     return values
 
@@ -324,9 +324,17 @@ def warm_rows(
     weight: np.ndarray,
 ) -> dict[str, Any]:
     """The ``--warm`` solves (labelled ``cot-led i, far|near, μ m``, logged by
-    ``solve_logged`` into ``rows``) and, by start and first μ, how many converged and the
-    medians of their iterations and of their steps' share that the
-    fraction-to-the-boundary rule cut (empty without ``--warm``)."""
+    ``solve_logged`` into ``rows``) and, by start and first μ, how many converged, their
+    median iterations, and over all their iterations the share of steps that the
+    fraction-to-the-boundary rule cut, what those steps ran into (:func:`blocked_by`,
+    summed), the share with δ_w > 0 and the factorisations per iteration (empty without
+    ``--warm``).
+
+    Raises
+    ------
+    RuntimeError
+        The ``cot`` walk to start from did not converge.
+    """
     if not args.warm:
         return {}
     sources = get_problem(dataclasses.replace(config, polish_tolerance=POLISH_TOLERANCE))
@@ -337,34 +345,37 @@ def warm_rows(
     scale = {k: cot.criteria[k] for k in RANDOM_CRITERIA}
     draws = np.random.default_rng([args.seed, 1])
     spread = np.random.default_rng([args.seed, 2])
-    results: dict[str, list[tuple[bool, int, float]]] = {}
+    results: dict[str, list[dict[str, Any]]] = {}
     for i in range(args.warm):
         weights = cot_led_weights(draws, scale)
         factors = np.exp(args.near_spread * spread.standard_normal(len(weights)))
         neighbour = {k: v * float(f) for (k, v), f in zip(weights.items(), factors, strict=True)}
         near = solve(sources, neighbour, far, speed, mean, weight)
-        starts = {
-            "far": far,
-            **({"near": guesses.from_solution(sources, near)} if near.success else {}),
-        }
+        starts = {"far": far}
+        if near.success:
+            starts["near"] = guesses.from_solution(sources, near)
         for where, start in starts.items():
             for mu in args.warm_mu:
                 label = f"cot-led {i}, {where}, μ {mu:g}"
                 solve_logged(label, weights, ipopt=(("mu_init", mu),), start=start)
-                row = rows[label]
-                cut = row["boundary_cut"] / max(row["iterations"], 1)
-                results.setdefault(f"{where}, μ {mu:g}", []).append(
-                    (row["success"], row["iterations"], cut)
-                )
-    return {
-        key: {
-            "converged": sum(ok for ok, _, _ in runs),
+                results.setdefault(f"{where}, μ {mu:g}", []).append(rows[label])
+    summary = {}
+    for key, runs in results.items():
+        iterations = max(sum(r["iterations"] for r in runs), 1)
+        blocked: Counter[str] = Counter()
+        for r in runs:
+            for phase in (r["blocked_by"] or {}).values():
+                blocked.update(phase)
+        summary[key] = {
+            "converged": sum(r["success"] for r in runs),
             "of": len(runs),
-            "median_iterations": statistics.median(n for _, n, _ in runs),
-            "median_boundary_cut_share": statistics.median(c for _, _, c in runs),
+            "median_iterations": statistics.median(r["iterations"] for r in runs),
+            "boundary_cut_share": sum(r["boundary_cut"] for r in runs) / iterations,
+            "blocked_by": dict(blocked.most_common()),
+            "perturbed_share": sum(r["perturbed"] for r in runs) / iterations,
+            "factorisations_per_iteration": sum(r["factorisations"] for r in runs) / iterations,
         }
-        for key, runs in results.items()
-    }
+    return summary
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -387,7 +398,12 @@ def main(argv: list[str] | None = None) -> int:
         default=[EPIGRAPH_MU_INIT["warm"]],
         help="comma-separated first μ of the warm solves",
     )
-    parser.add_argument("--near-spread", type=float, default=0.3)
+    parser.add_argument(
+        "--near-spread",
+        type=float,
+        default=0.3,
+        help="a near start's weights: each times exp(spread · N(0, 1))",
+    )
     parser.add_argument("--seed", type=int, default=0, help="benchmark_inner.py's --seed")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
@@ -447,7 +463,7 @@ def main(argv: list[str] | None = None) -> int:
                 "weights": weights,
                 "hessian_shift": shift,
                 "duration_fixed": duration_s is not None,
-                "start_duration_s": guess.duration_s,
+                "start_duration_s": start.duration_s,
                 "duration_s": float(problem.layout.duration(s.variables)),
                 "status": s.status,
                 "success": s.success,

@@ -235,6 +235,9 @@ def test_a_failed_start_from_a_gait_without_cot_is_not_retried() -> None:
     assert outcome.warm_attempted and not outcome.warm_multipliers and not outcome.warm_used
     assert outcome.fallback_used
     assert outcome.iterations == 25
+    # The 25 are not 10 from a retried gait start and 5 from an unretried fallback.
+    assert outcome.solution is not None
+    assert [a.strategy for a in outcome.solution.attempts] == ["adaptive", "monotone"]
 
 
 def test_a_trial_whose_epigraph_fails_solves_the_smoothed_counterpart(

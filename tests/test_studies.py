@@ -373,6 +373,6 @@ def test_inertia_warm_mu_list_takes_positive_values_only() -> None:
     from inertia import mus
 
     assert mus("1e-7,1e-6,1e-5") == [1e-7, 1e-6, 1e-5]
-    for bad in ("1e-7,0", "-1e-6", "1e-7,x"):
+    for bad in ("1e-7,0", "-1e-6", "1e-7,x", "1e-7,1e-7"):
         with pytest.raises(ValueError):
             mus(bad)

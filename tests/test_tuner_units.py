@@ -495,6 +495,15 @@ def test_a_study_budget_sets_how_warm_starts_end() -> None:
         warm = budget_config(context, start="warm", wall_time_left_s=None)
         assert warm.warm_to_polish is expected
         assert warm.max_iterations == definition.budget.warm_iterations and not warm.retry
+        # A start from a gait without multipliers: the cold budget, and the solve from
+        # the reference walk after it is its retry.
+        gait = budget_config(context, start="gait", wall_time_left_s=None)
+        assert gait.max_iterations == definition.budget.iterations and not gait.retry
+        reference = budget_config(context, start="reference", wall_time_left_s=12.0)
+        assert reference.max_iterations == definition.budget.iterations and reference.retry
+        assert reference.max_wall_time_s == 12.0
+        with pytest.raises(ValueError, match="unknown start 'cold'"):
+            budget_config(context, start="cold", wall_time_left_s=None)  # type: ignore[arg-type]
 
 
 def test_a_study_chooses_cots_formulation() -> None:

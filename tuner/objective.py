@@ -20,6 +20,7 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -221,11 +222,12 @@ def build_context(definition: StudyDefinition, scales: Mapping[str, float]) -> S
 #: What a trial's solve starts from, which sets its budget (:func:`budget_config`):
 #: ``warm``, a previous solve with its multipliers; ``gait``, a previous solve's gait
 #: without usable multipliers (a cold start from it); ``reference``, the reference walk.
-START_KINDS = ("warm", "gait", "reference")
+StartKind = Literal["warm", "gait", "reference"]
+START_KINDS: tuple[StartKind, ...] = get_args(StartKind)
 
 
 def budget_config(
-    context: StudyContext, *, start: str, wall_time_left_s: float | None
+    context: StudyContext, *, start: StartKind, wall_time_left_s: float | None
 ) -> ProblemConfig:
     """IPOPT settings of one of a trial's solves; the same NLP, so no rebuild.
 
@@ -260,7 +262,7 @@ def _solve(
     weights: dict[str, float],
     guess: Guess,
     *,
-    start: str,
+    start: StartKind,
     wall_time_left_s: float | None,
 ) -> GaitSolution:
     """One solve of the trial with the IPOPT settings of its ``start`` and budget."""
@@ -355,11 +357,11 @@ def run_trial(
     non_finite: NonFiniteSolutionError | None = None
     warm_used = False
 
-    def attempt(guess: Guess, start: str, on: StudyContext = context) -> GaitSolution | None:
+    def attempt(guess: Guess, kind: StartKind, on: StudyContext = context) -> GaitSolution | None:
         nonlocal iterations, non_finite
         left = None if wall_budget is None else max(wall_budget - (time.perf_counter() - t0), 1e-3)
         try:
-            result = _solve(on, weights, guess, start=start, wall_time_left_s=left)
+            result = _solve(on, weights, guess, start=kind, wall_time_left_s=left)
         except NonFiniteSolutionError as exc:
             iterations += exc.iterations
             non_finite = exc

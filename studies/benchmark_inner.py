@@ -52,6 +52,7 @@ from typing import Any
 
 import numpy as np
 from provenance import git_commit, header, write_summary
+from records import table3_weights
 
 from solver import guess as guesses
 from solver.bounds import check_speed
@@ -66,10 +67,6 @@ from tuner.normative import load_normative
 SINGLE = ("cot", "muscle_activity", "head_stability", "impact", "tracking")
 RANDOM_CRITERIA = ("cot", "muscle_activity", "head_stability", "impact", "knee_ligament")
 SPEED = 1.2
-#: Veerkamp et al. 2021 (J Biomech), Table 3: weights of the criteria normalised by their
-#: values in the cot-alone walk, and knee_ligament's absolute weight.
-TABLE3 = {"impact": 1.0, "head_stability": 1.5, "cot": 5.0, "muscle_activity": 0.10}
-TABLE3_KNEE_LIGAMENT = 0.25
 
 
 @dataclass(frozen=True)
@@ -95,7 +92,8 @@ def cot_led_weights(rng: np.random.Generator, scale: dict[str, float]) -> dict[s
     """A ``cot``-led weight vector: ``cot``'s normalised weight (weight × ``scale``) is a
     share uniform over 0.5…1 of the normalised total; the other criteria of
     :data:`RANDOM_CRITERIA` split the rest in proportion to log-uniform draws over
-    1e-2…1e2. Returns the weights in the NLP's units (normalised weight / ``scale``)."""
+    1e-2…1e2. Returns the weights in the NLP's units (normalised weight / ``scale``, each
+    criterion's normalising value: a walk's criteria, other keys passed over)."""
     others = [k for k in RANDOM_CRITERIA if k != "cot"]
     draws = {k: 10.0 ** rng.uniform(-2, 2) for k in others}
     share = rng.uniform(0.5, 1.0)
@@ -403,9 +401,8 @@ def main(argv: list[str] | None = None) -> int:
         w = {k: float(10.0 ** rng.uniform(-2, 2) / scale[k]) for k in RANDOM_CRITERIA}
         cold_and_warm(f"random {i:2d}", w)
 
-    cot_walk = {k: alone["cot"].criteria[k] for k in RANDOM_CRITERIA}
-    table3 = {k: w / cot_walk[k] for k, w in TABLE3.items()}
-    table3["knee_ligament"] = TABLE3_KNEE_LIGAMENT
+    cot_walk = alone["cot"].criteria
+    table3 = table3_weights(cot_walk)
     t3 = solve(problem, table3, default, speed, mean, weight)
     record("table 3 / cot_walk", "cold", t3, runs, problem)
     if beside:

@@ -18,8 +18,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from benchmark_inner import SPEED, TABLE3, TABLE3_KNEE_LIGAMENT
+from benchmark_inner import SPEED
 from provenance import git_commit, header, write_summary
+from records import table3_weights
 
 from solver import guess as guesses
 from solver.problem import BuiltProblem, ProblemConfig, get_problem, solve
@@ -62,8 +63,7 @@ def main(argv: list[str] | None = None) -> int:
 
     base_cot = cold("smoothed", {"cot": 1.0})
     walk = base_cot.criteria
-    table3 = {k: v / walk[k] for k, v in TABLE3.items()}
-    table3["knee_ligament"] = TABLE3_KNEE_LIGAMENT
+    table3 = table3_weights(walk)
     for label, w in (("cot", {"cot": 1.0}), ("table3", table3)):
         found = {"smoothed": base_cot} if label == "cot" else {}
         for name in MODELS:

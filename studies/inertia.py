@@ -58,14 +58,9 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from benchmark_inner import (
-    RANDOM_CRITERIA,
-    TABLE3,
-    TABLE3_KNEE_LIGAMENT,
-    add_metabolic_argument,
-    cot_led_weights,
-)
+from benchmark_inner import add_metabolic_argument, cot_led_weights
 from provenance import git_commit, header, write_summary
+from records import table3_weights
 
 from solver import guess as guesses
 from solver.bounds import check_speed
@@ -342,12 +337,11 @@ def warm_rows(
     if not cot.success:
         raise RuntimeError(f"the cot walk to start from did not converge: {cot.status}")
     far = guesses.from_solution(sources, cot)
-    scale = {k: cot.criteria[k] for k in RANDOM_CRITERIA}
     draws = np.random.default_rng([args.seed, 1])
     spread = np.random.default_rng([args.seed, 2])
     results: dict[str, list[dict[str, Any]]] = {}
     for i in range(args.warm):
-        weights = cot_led_weights(draws, scale)
+        weights = cot_led_weights(draws, cot.criteria)
         factors = np.exp(args.near_spread * spread.standard_normal(len(weights)))
         neighbour = {k: v * float(f) for (k, v), f in zip(weights.items(), factors, strict=True)}
         near = solve(sources, neighbour, far, speed, mean, weight)
@@ -496,8 +490,7 @@ def main(argv: list[str] | None = None) -> int:
             # With the μ rule of a solve where an epigraph cot weighs, so that the rate
             # compares with cot's whatever the metabolic model.
             solve_logged(f"{key}, cot's μ", {key: 1.0}, ipopt=COT_MU)
-        table3 = {k: w / cot_walk[k] for k, w in TABLE3.items()}
-        solve_logged("table 3 / cot_walk", {**table3, "knee_ligament": TABLE3_KNEE_LIGAMENT})
+        solve_logged("table 3 / cot_walk", table3_weights(cot_walk))
         for shift in args.shifts:
             solve_logged(f"cot, shift {shift:g}", {"cot": 1.0}, shift)
         # The per-distance normalisation's share: T fixed at the start's, so that cot's

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from benchmark_inner import RANDOM_CRITERIA, SPEED, cot_led_weights
+from benchmark_inner import SPEED, cot_led_weights
 from provenance import git_commit, header, write_summary
 
 from solver import guess as guesses
@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     coarse = get_problem(ProblemConfig(intervals=args.coarse))
     fine_targets, coarse_targets = targets(fine, normative), targets(coarse, normative)
     alone = solve(fine, {"cot": 1.0}, guesses.from_reference(fine, SPEED), SPEED, *fine_targets)
-    cot_walk = {k: alone.criteria[k] for k in RANDOM_CRITERIA}
+    cot_walk = alone.criteria
     rng = np.random.default_rng([args.seed, 1])
     rows = []
     for i in range(args.cot_led):

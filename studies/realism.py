@@ -38,7 +38,15 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, get_args
 
-from records import add_metabolic_argument, braking_grf_peak_bw, vertical_grf_peak_bw, write_record
+from records import (
+    TABLE3,
+    TABLE3_KNEE_LIGAMENT,
+    add_metabolic_argument,
+    braking_grf_peak_bw,
+    normalised_weights,
+    vertical_grf_peak_bw,
+    write_record,
+)
 
 from solver.criteria import CRITERIA
 from tuner.definition import MODELS, StudyDefinition, parse_definition
@@ -47,10 +55,6 @@ from tuner.inner import parse_weights
 from tuner.objective import StudyContext, TrialOutcome, WarmStart, build_context, run_trial
 
 SINGLE = ("cot", "muscle_activity", "head_stability", "impact")
-#: Veerkamp et al. 2021 (J Biomech), Table 3: the final weights of the normalised criteria.
-TABLE3 = {"impact": 1.0, "head_stability": 1.5, "cot": 5.0, "muscle_activity": 0.10}
-#: ... and the absolute weight of the knee ligament term.
-TABLE3_KNEE_LIGAMENT = 0.25
 NORMALISATIONS = ("cot_walk", "tracking_walk", "alone")
 
 
@@ -121,27 +125,6 @@ def record(label: str, outcome: TrialOutcome) -> dict[str, Any]:
     if row.get("at_bounds"):
         print(f"{'':<28} at bounds: {', '.join(row['at_bounds'])}", flush=True)
     return row
-
-
-def normalised_weights(
-    weights: Mapping[str, float], scales: Mapping[str, float], knee_ligament: float | None
-) -> dict[str, float]:
-    """wᵢ = w̃ᵢ / sᵢ, plus ``knee_ligament``'s absolute weight when given.
-
-    Raises
-    ------
-    ValueError
-        A criterion whose normalising value is not positive (the normalisation is
-        undefined for it).
-    """
-    out = {}
-    for key, w in weights.items():
-        if not scales[key] > 0:
-            raise ValueError(f"{key}: normalising value {scales[key]:.3g} is not positive")
-        out[key] = w / scales[key]
-    if knee_ligament is not None:
-        out["knee_ligament"] = knee_ligament
-    return out
 
 
 def figure_label(

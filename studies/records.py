@@ -1,8 +1,9 @@
-"""What the solving studies record of a run: its gaits' GRF peaks and its JSON file.
+"""What the solving studies share: Veerkamp et al.'s Table 3 weights and their
+normalisation, a run's GRF peaks and its JSON file, and the ``--metabolic`` option.
 
-One definition of each, so that the figures of ``realism.py`` and ``ankle.py`` compare
-(the same peak, in the same body weights) and their files share one layout; and their
-one ``--metabolic`` option.
+One definition of each, so that the figures of ``realism.py``, ``ankle.py`` and the
+benchmarks compare (the same weights, the same peak in the same body weights) and their
+files share one layout.
 """
 
 from __future__ import annotations
@@ -18,6 +19,39 @@ from provenance import git_commit
 
 from solver.solution import STANDARD_GRAVITY, FloatArray, GaitCycle
 from tuner.definition import StudyDefinition
+
+#: Veerkamp et al. 2021 (J Biomech), Table 3: the final weights of the normalised criteria.
+TABLE3 = {"impact": 1.0, "head_stability": 1.5, "cot": 5.0, "muscle_activity": 0.10}
+#: ... and the absolute weight of the knee ligament term.
+TABLE3_KNEE_LIGAMENT = 0.25
+
+
+def normalised_weights(
+    weights: Mapping[str, float], scales: Mapping[str, float], knee_ligament: float | None
+) -> dict[str, float]:
+    """wᵢ = w̃ᵢ / sᵢ, plus ``knee_ligament``'s absolute weight when given.
+
+    Raises
+    ------
+    ValueError
+        A criterion whose normalising value is not positive (the normalisation is
+        undefined for it).
+    """
+    out = {}
+    for key, w in weights.items():
+        if not scales[key] > 0:
+            raise ValueError(f"{key}: normalising value {scales[key]:.3g} is not positive")
+        out[key] = w / scales[key]
+    if knee_ligament is not None:
+        out["knee_ligament"] = knee_ligament
+    return out
+
+
+def table3_weights(walk: Mapping[str, float]) -> dict[str, float]:
+    """Table 3's weights in the NLP's units, each normalised by its criterion's value in
+    ``walk`` (the criteria of a walk: the ``cot`` walk's for Veerkamp et al.'s
+    normalisation), and the knee ligament's absolute weight (:func:`normalised_weights`)."""
+    return normalised_weights(TABLE3, walk, TABLE3_KNEE_LIGAMENT)
 
 
 def add_metabolic_argument(parser: argparse.ArgumentParser) -> None:

@@ -32,8 +32,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from benchmark_inner import TABLE3, TABLE3_KNEE_LIGAMENT, cot_led_weights
+from benchmark_inner import cot_led_weights
 from provenance import git_commit, header, write_summary
+from records import table3_weights
 
 from solver import guess as guesses
 from solver.problem import ProblemConfig, get_problem, solve
@@ -97,10 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     cot = polished(solve(first, {"cot": 1.0}, reference, speed), {"cot": 1.0})
     scale = {k: cot.criteria[k] for k in CRITERIA5}
     vectors: dict[str, dict[str, float]] = {
-        "table 3 / cot_walk": {
-            **{k: w / scale[k] for k, w in TABLE3.items()},
-            "knee_ligament": TABLE3_KNEE_LIGAMENT,
-        },
+        "table 3 / cot_walk": table3_weights(scale),
         "hand 0 / cot_walk": {k: w / scale[k] for k, w in HAND0.items()},
     }
     rng = np.random.default_rng([args.seed, 1])

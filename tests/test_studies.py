@@ -376,3 +376,22 @@ def test_inertia_warm_mu_list_takes_positive_values_only() -> None:
     for bad in ("1e-7,0", "-1e-6", "1e-7,x", "1e-7,1e-7"):
         with pytest.raises(ValueError):
             mus(bad)
+
+
+def test_table3_weights_divide_each_by_its_walks_value() -> None:
+    sys.path.insert(0, str(ROOT / "studies"))
+    from records import table3_weights
+
+    walk = {"impact": 2.0, "head_stability": 3.0, "cot": 5.0, "muscle_activity": 0.5, "x": 0.0}
+    # Veerkamp et al.'s 1, 1.5, 5, 0.1 over 2, 3, 5, 0.5; knee ligament absolute.
+    assert table3_weights(walk) == pytest.approx(
+        {
+            "impact": 0.5,
+            "head_stability": 0.5,
+            "cot": 1.0,
+            "muscle_activity": 0.2,
+            "knee_ligament": 0.25,
+        }
+    )
+    with pytest.raises(ValueError, match="impact: normalising value 0 is not positive"):
+        table3_weights({**walk, "impact": 0.0})

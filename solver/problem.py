@@ -109,6 +109,10 @@ __all__ = [
 #: and per-trial budgets may make every trial's unique.
 SOLVER_VARIANTS_KEPT = 6
 
+#: MUMPS's workspace over its own estimate [%] (IPOPT's ``mumps_mem_percent``; IPOPT's
+#: default is 1000).
+MUMPS_MEM_PERCENT = 100
+
 
 @dataclass(frozen=True)
 class Guess:
@@ -228,6 +232,11 @@ class BuiltProblem:
                 # METIS ordering: less time in MUMPS than the automatic choice on this
                 # KKT structure, and fewer iterations.
                 "ipopt.mumps_pivot_order": 5,
+                # A workspace small enough for the C library to reuse from one
+                # factorisation to the next, rather than map it afresh and fault its
+                # pages in each time: the same pivots and iterations as IPOPT's 1000 %,
+                # in less time. (A few percent would change MUMPS's pivots.)
+                "ipopt.mumps_mem_percent": MUMPS_MEM_PERCENT,
                 "ipopt.print_level": 0,
                 "ipopt.sb": "yes",
                 "print_time": False,

@@ -22,6 +22,7 @@ from solver.export import export_grf, export_states
 from solver.model import BUILTIN_MODELS, DEFAULT_MODEL_PATH, model_content_hash
 from solver.problem import (
     IPOPT_FIELDS,
+    MUMPS_MEM_PERCENT,
     NLP_FIELDS,
     SOLVER_VARIANTS_KEPT,
     BuiltProblem,
@@ -149,6 +150,35 @@ def test_ipopt_settings_share_one_build(monkeypatch: pytest.MonkeyPatch) -> None
     assert (out_of_time.status, out_of_time.success) == ("Maximum_WallTime_Exceeded", False)
     assert default.success and again.success and again.iterations == default.iterations
     assert builds == []
+
+
+def test_mumps_smaller_workspace_solves_the_same(
+    monkeypatch: pytest.MonkeyPatch, problem: BuiltProblem, cold: GaitSolution
+) -> None:
+    """MUMPS's workspace at MUMPS_MEM_PERCENT over its estimate, not IPOPT's 1000 %:
+    it reaches IPOPT, and IPOPT's own default solves the same NLP to the same point,
+    bit for bit, in the same iterations (the workspace's size changes no pivot)."""
+    given: list[dict[str, Any]] = []
+    real = problem_module.ca.nlpsol
+
+    def recorded(name: str, plugin: str, nlp: Any, opts: dict[str, Any]) -> Any:
+        given.append(opts)
+        return real(name, plugin, nlp, opts)
+
+    monkeypatch.setattr(problem_module.ca, "nlpsol", recorded)
+    ipopt_default = get_problem(
+        dataclasses.replace(problem.config, ipopt_options=(("mumps_mem_percent", 1000),))
+    )
+    ipopt_default.solver("adaptive")
+    # Another cap: a variant no other test has made, so IPOPT is called here.
+    get_problem(dataclasses.replace(problem.config, max_iterations=1234)).solver("adaptive")
+    assert [o["ipopt.mumps_mem_percent"] for o in given] == [1000, MUMPS_MEM_PERCENT]
+    assert MUMPS_MEM_PERCENT < 1000
+    guess = guesses.from_kinematics(problem, kinematic_curves(load_normative()), SPEED)
+    same = solve(ipopt_default, {"muscle_activity": 1.0}, guess, SPEED)
+    assert same.success and cold.success
+    assert same.iterations == cold.iterations
+    assert np.array_equal(same.variables, cold.variables)
 
 
 def test_solver_variants_are_bounded() -> None:

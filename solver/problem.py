@@ -82,6 +82,7 @@ __all__ = [
     "DEFAULT_SPEED_M_S",
     "INTERRUPTED_STATUS",
     "IPOPT_FIELDS",
+    "MUMPS_MEM_PERCENT",
     "NLP_FIELDS",
     "SOLVER_VARIANTS_KEPT",
     "SPEED_BOUNDS_M_S",
@@ -201,6 +202,74 @@ class BuiltProblem:
         c = self.config
         return c.warm_to_polish and c.polishing and c.max_wall_time_s is None
 
+    def solver_options(self, strategy: str, epigraph: bool = False) -> dict[str, Any]:
+        """The options :meth:`solver` gives ``nlpsol`` for ``strategy`` and ``epigraph``
+        (see there): the project's IPOPT settings, the strategy's, then the configuration's
+        ``ipopt_options`` over them, and the derivative Functions."""
+        if strategy not in STRATEGIES:
+            raise ValueError(f"unknown solver strategy {strategy!r}; known: {STRATEGIES}")
+        opts: dict[str, Any] = {
+            "ipopt.tol": self.config.tolerance,
+            "ipopt.constr_viol_tol": self.config.constraint_tolerance,
+            # Refine a back-solve only when its residual asks for it: the same
+            # iterations in less time per iteration.
+            "ipopt.min_refinement_steps": 0,
+            "ipopt.max_iter": self.config.max_iterations,
+            "ipopt.mu_strategy": "adaptive",
+            "ipopt.linear_solver": "mumps",
+            # METIS ordering: less time in MUMPS than the automatic choice on this
+            # KKT structure, and fewer iterations.
+            "ipopt.mumps_pivot_order": 5,
+            # A workspace under glibc malloc's largest mmap threshold (32 MiB) at the
+            # usual meshes, so that malloc reuses it from one factorisation to the
+            # next instead of mapping it afresh and faulting its pages in each time:
+            # the same pivots and iterations as at IPOPT's 1000 %, in less time.
+            "ipopt.mumps_mem_percent": MUMPS_MEM_PERCENT,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "print_time": False,
+            # λ_p would need the derivatives of ψ w.r.t. the parameters: not used.
+            "calc_lam_p": False,
+            **self.derivatives,
+        }
+        if self.config.max_wall_time_s is not None:
+            opts["ipopt.max_wall_time"] = float(self.config.max_wall_time_s)
+        if strategy == "monotone":
+            opts["ipopt.mu_strategy"] = "monotone"
+        if strategy in ("warm", "polish"):
+            opts.update(
+                {
+                    "ipopt.warm_start_init_point": "yes",
+                    "ipopt.warm_start_bound_push": 1e-6,
+                    "ipopt.warm_start_mult_bound_push": 1e-6,
+                    "ipopt.mu_init": 1e-4,
+                }
+            )
+        if epigraph:
+            opts.update(
+                {
+                    "ipopt.mu_strategy": "monotone",
+                    "ipopt.mu_init": EPIGRAPH_MU_INIT[strategy],
+                    "ipopt.compl_inf_tol": EPIGRAPH_COMPLEMENTARITY,
+                    # A cold start's bound multipliers at μ over their slack, not 1:
+                    # the slacks' gradients are far below 1, and multipliers of 1
+                    # make the first steps restore a dual feasibility that is not
+                    # there to restore.
+                    "ipopt.bound_mult_init_method": "mu-based",
+                }
+            )
+        opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
+        # After the user's options: a polish is defined by its own tolerance, and
+        # takes no more iterations than an attempt may.
+        if strategy == "polish":
+            if self.config.polish_tolerance is None:
+                raise ValueError("the polish strategy needs a polish_tolerance")
+            opts["ipopt.tol"] = self.config.polish_tolerance
+            opts["ipopt.max_iter"] = min(self.config.polish_iterations, self.config.max_iterations)
+        if strategy == "warm" and self.warm_goes_to_polish:
+            opts["ipopt.tol"] = self.config.polish_tolerance
+        return opts
+
     def solver(self, strategy: str, epigraph: bool = False) -> ca.Function:
         """IPOPT on this NLP with one of :data:`STRATEGIES`: ``adaptive`` (adaptive μ, a
         cold start), ``monotone`` (monotone μ, the retry after a failure), ``warm`` (keeps
@@ -215,73 +284,10 @@ class BuiltProblem:
         kept by strategy, ``epigraph`` and :data:`IPOPT_FIELDS` for every configuration of
         this NLP (the :data:`SOLVER_VARIANTS_KEPT` most recently used).
         """
-        if strategy not in STRATEGIES:
-            raise ValueError(f"unknown solver strategy {strategy!r}; known: {STRATEGIES}")
         key = (strategy, epigraph, *(getattr(self.config, k) for k in IPOPT_FIELDS))
         found = self._solvers.pop(key, None)
         if found is None:
-            opts: dict[str, Any] = {
-                "ipopt.tol": self.config.tolerance,
-                "ipopt.constr_viol_tol": self.config.constraint_tolerance,
-                # Refine a back-solve only when its residual asks for it: the same
-                # iterations in less time per iteration.
-                "ipopt.min_refinement_steps": 0,
-                "ipopt.max_iter": self.config.max_iterations,
-                "ipopt.mu_strategy": "adaptive",
-                "ipopt.linear_solver": "mumps",
-                # METIS ordering: less time in MUMPS than the automatic choice on this
-                # KKT structure, and fewer iterations.
-                "ipopt.mumps_pivot_order": 5,
-                # A workspace small enough for the C library to reuse from one
-                # factorisation to the next, rather than map it afresh and fault its
-                # pages in each time: the same pivots and iterations as IPOPT's 1000 %,
-                # in less time. (A few percent would change MUMPS's pivots.)
-                "ipopt.mumps_mem_percent": MUMPS_MEM_PERCENT,
-                "ipopt.print_level": 0,
-                "ipopt.sb": "yes",
-                "print_time": False,
-                # λ_p would need the derivatives of ψ w.r.t. the parameters: not used.
-                "calc_lam_p": False,
-                **self.derivatives,
-            }
-            if self.config.max_wall_time_s is not None:
-                opts["ipopt.max_wall_time"] = float(self.config.max_wall_time_s)
-            if strategy == "monotone":
-                opts["ipopt.mu_strategy"] = "monotone"
-            if strategy in ("warm", "polish"):
-                opts.update(
-                    {
-                        "ipopt.warm_start_init_point": "yes",
-                        "ipopt.warm_start_bound_push": 1e-6,
-                        "ipopt.warm_start_mult_bound_push": 1e-6,
-                        "ipopt.mu_init": 1e-4,
-                    }
-                )
-            if epigraph:
-                opts.update(
-                    {
-                        "ipopt.mu_strategy": "monotone",
-                        "ipopt.mu_init": EPIGRAPH_MU_INIT[strategy],
-                        "ipopt.compl_inf_tol": EPIGRAPH_COMPLEMENTARITY,
-                        # A cold start's bound multipliers at μ over their slack, not 1:
-                        # the slacks' gradients are far below 1, and multipliers of 1
-                        # make the first steps restore a dual feasibility that is not
-                        # there to restore.
-                        "ipopt.bound_mult_init_method": "mu-based",
-                    }
-                )
-            opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
-            # After the user's options: a polish is defined by its own tolerance, and
-            # takes no more iterations than an attempt may.
-            if strategy == "polish":
-                if self.config.polish_tolerance is None:
-                    raise ValueError("the polish strategy needs a polish_tolerance")
-                opts["ipopt.tol"] = self.config.polish_tolerance
-                opts["ipopt.max_iter"] = min(
-                    self.config.polish_iterations, self.config.max_iterations
-                )
-            if strategy == "warm" and self.warm_goes_to_polish:
-                opts["ipopt.tol"] = self.config.polish_tolerance
+            opts = self.solver_options(strategy, epigraph)
             try:
                 found = ca.nlpsol("gait", "ipopt", self.nlp, opts)
             except RuntimeError as exc:

@@ -58,7 +58,15 @@ from solver import guess as guesses
 from solver.bounds import check_speed
 from solver.criteria import ACTUATOR_EFFICIENCY, SMOOTH_ABS, smooth_abs
 from solver.metabolics import METABOLIC_MODELS
-from solver.problem import BuiltProblem, ProblemConfig, evaluate_points, get_problem, solve
+from solver.problem import (
+    MUMPS_MEM_PERCENT,
+    BuiltProblem,
+    Guess,
+    ProblemConfig,
+    evaluate_points,
+    get_problem,
+    solve,
+)
 from solver.solution import GaitSolution
 from solver.solving import epigraph_floor
 from tuner.inner import targets
@@ -86,6 +94,9 @@ class Run:
     slack_gap_w: float | None = None
     #: IPOPT's runs of the solve (its first attempt, a retry, the polish), in order.
     attempts: tuple[dict[str, Any], ...] = ()
+    #: The process's minor page faults and system CPU time [s] during the solve.
+    page_faults: int | None = None
+    system_time_s: float | None = None
 
 
 def cot_led_weights(rng: np.random.Generator, scale: dict[str, float]) -> dict[str, float]:
@@ -148,7 +159,35 @@ def epigraph_check(problem: BuiltProblem, s: GaitSolution) -> tuple[float, float
     return cot, float(np.max(np.abs(slacks - top)))
 
 
-def record(label: str, start: str, s: GaitSolution, runs: list[Run], problem: BuiltProblem) -> None:
+def solved(
+    label: str,
+    start: str,
+    problem: BuiltProblem,
+    weights: dict[str, float],
+    guess: Guess,
+    speed: float,
+    target: tuple[np.ndarray, np.ndarray],
+    runs: list[Run],
+) -> GaitSolution:
+    """Solve ``weights`` from ``guess`` (tracking ``target``: mean and weight) and
+    :func:`record` the solve, with the page faults and system time it took."""
+    before = resource.getrusage(resource.RUSAGE_SELF)
+    s = solve(problem, weights, guess, speed, *target)
+    after = resource.getrusage(resource.RUSAGE_SELF)
+    usage = (after.ru_minflt - before.ru_minflt, after.ru_stime - before.ru_stime)
+    record(label, start, s, runs, problem, usage)
+    return s
+
+
+def record(
+    label: str,
+    start: str,
+    s: GaitSolution,
+    runs: list[Run],
+    problem: BuiltProblem,
+    usage: tuple[int, float] | None = None,
+) -> None:
+    """Keep and print one solve; ``usage``: its minor page faults and system time [s]."""
     check = epigraph_check(problem, s)
     runs.append(
         Run(
@@ -164,6 +203,8 @@ def record(label: str, start: str, s: GaitSolution, runs: list[Run], problem: Bu
             cot_slacks=None if check is None else check[0],
             slack_gap_w=None if check is None else check[1],
             attempts=tuple(dataclasses.asdict(a) for a in s.attempts),
+            page_faults=None if usage is None else usage[0],
+            system_time_s=None if usage is None else usage[1],
         )
     )
     slack = "" if check is None else f"  cot(t) {check[0]:.5f}  |t - max| {check[1]:.1e} W"
@@ -209,7 +250,15 @@ def summarise(runs: list[Run], start: str) -> dict[str, Any]:
         "max_s": max(times),
         "median_iterations": statistics.median(its),
         "max_iterations": max(its),
+        "median_page_faults": median_of([r.page_faults for r in sel]),
+        "median_system_time_s": median_of([r.system_time_s for r in sel]),
     }
+
+
+def median_of(values: list[Any]) -> float | None:
+    """The median of the values measured (``None`` where none was)."""
+    known = [v for v in values if v is not None]
+    return statistics.median(known) if known else None
 
 
 def moco_comparison(mesh: int) -> dict[str, Any]:
@@ -367,15 +416,14 @@ def main(argv: list[str] | None = None) -> int:
         f"{problem.lbx.size} variables, {problem.lbg.size} constraints",
         flush=True,
     )
-    mean, weight = targets(problem, normative)
+    target = targets(problem, normative)
     default = guesses.from_reference(problem, speed)
     runs: list[Run] = []
 
     alone: dict[str, GaitSolution] = {}
     for key in SINGLE:
-        s = solve(problem, {key: 1.0}, default, speed, mean, weight)
+        s = solved(f"alone {key}", "cold", problem, {key: 1.0}, default, speed, target, runs)
         alone[key] = s
-        record(f"alone {key}", "cold", s, runs, problem)
     scale = {k: alone[k].criteria[k] for k in RANDOM_CRITERIA if k in alone}
     knee = alone["cot"].criteria["knee_ligament"]
     scale["knee_ligament"] = knee if knee > 0 else 1.0
@@ -384,16 +432,14 @@ def main(argv: list[str] | None = None) -> int:
     pool = [s for s in alone.values() if s.success]
 
     def cold_and_warm(label: str, w: dict[str, float]) -> None:
-        cold = solve(problem, w, default, speed, mean, weight)
-        record(label, "cold", cold, runs, problem)
+        cold = solved(label, "cold", problem, w, default, speed, target, runs)
         if beside:
-            record(label, "cold*", solve(other, w, default, speed, mean, weight), runs, other)
+            solved(label, "cold*", other, w, default, speed, target, runs)
         seed = guesses.closest_solution(pool, w)
         start = guesses.from_solution(problem, seed)
-        warm = solve(problem, w, start, speed, mean, weight)
-        record(label, "warm", warm, runs, problem)
+        warm = solved(label, "warm", problem, w, start, speed, target, runs)
         if args.both_warm or beside:
-            record(label, "warm*", solve(other, w, start, speed, mean, weight), runs, other)
+            solved(label, "warm*", other, w, start, speed, target, runs)
         # Only the default strategy's solves seed later ones: the sequence stays the same.
         pool.extend(s for s in (cold, warm) if s.success)
 
@@ -403,11 +449,9 @@ def main(argv: list[str] | None = None) -> int:
 
     cot_walk = alone["cot"].criteria
     table3 = table3_weights(cot_walk)
-    t3 = solve(problem, table3, default, speed, mean, weight)
-    record("table 3 / cot_walk", "cold", t3, runs, problem)
+    solved("table 3 / cot_walk", "cold", problem, table3, default, speed, target, runs)
     if beside:
-        t3_other = solve(other, table3, default, speed, mean, weight)
-        record("table 3 / cot_walk", "cold*", t3_other, runs, other)
+        solved("table 3 / cot_walk", "cold*", other, table3, default, speed, target, runs)
     led_rng = np.random.default_rng([args.seed, 1])
     for i in range(args.cot_led):
         cold_and_warm(f"cot-led {i:2d}", cot_led_weights(led_rng, cot_walk))
@@ -422,6 +466,8 @@ def main(argv: list[str] | None = None) -> int:
         "metabolic_model": args.metabolic,
         "ipopt_options": dict(ipopt),
         "beside_options": dict(beside),
+        # The project's default, under the options above.
+        "mumps_mem_percent": MUMPS_MEM_PERCENT,
         "single_criteria": {
             k: {
                 "success": s.success,

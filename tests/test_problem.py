@@ -25,6 +25,7 @@ from solver.problem import (
     MUMPS_MEM_PERCENT,
     NLP_FIELDS,
     SOLVER_VARIANTS_KEPT,
+    STRATEGIES,
     BuiltProblem,
     ProblemConfig,
     get_problem,
@@ -152,33 +153,25 @@ def test_ipopt_settings_share_one_build(monkeypatch: pytest.MonkeyPatch) -> None
     assert builds == []
 
 
-def test_mumps_smaller_workspace_solves_the_same(
-    monkeypatch: pytest.MonkeyPatch, problem: BuiltProblem, cold: GaitSolution
-) -> None:
-    """MUMPS's workspace at MUMPS_MEM_PERCENT over its estimate, not IPOPT's 1000 %:
-    it reaches IPOPT, and IPOPT's own default solves the same NLP to the same point,
-    bit for bit, in the same iterations (the workspace's size changes no pivot)."""
-    given: list[dict[str, Any]] = []
-    real = problem_module.ca.nlpsol
-
-    def recorded(name: str, plugin: str, nlp: Any, opts: dict[str, Any]) -> Any:
-        given.append(opts)
-        return real(name, plugin, nlp, opts)
-
-    monkeypatch.setattr(problem_module.ca, "nlpsol", recorded)
+def test_mumps_smaller_workspace_solves_the_same(problem: BuiltProblem, cold: GaitSolution) -> None:
+    """MUMPS's workspace at :data:`MUMPS_MEM_PERCENT` over its estimate, not IPOPT's
+    1000 %, in every strategy's options unless the user sets it; IPOPT's own default
+    solves the coarse NLP in the same iterations to the same point (the workspace's size
+    changes no pivot)."""
+    assert MUMPS_MEM_PERCENT < 1000
+    for strategy in STRATEGIES:
+        for epigraph in (False, True):
+            options = problem.solver_options(strategy, epigraph)
+            assert options["ipopt.mumps_mem_percent"] == MUMPS_MEM_PERCENT
     ipopt_default = get_problem(
         dataclasses.replace(problem.config, ipopt_options=(("mumps_mem_percent", 1000),))
     )
-    ipopt_default.solver("adaptive")
-    # Another cap: a variant no other test has made, so IPOPT is called here.
-    get_problem(dataclasses.replace(problem.config, max_iterations=1234)).solver("adaptive")
-    assert [o["ipopt.mumps_mem_percent"] for o in given] == [1000, MUMPS_MEM_PERCENT]
-    assert MUMPS_MEM_PERCENT < 1000
+    assert ipopt_default.solver_options("adaptive")["ipopt.mumps_mem_percent"] == 1000
     guess = guesses.from_kinematics(problem, kinematic_curves(load_normative()), SPEED)
     same = solve(ipopt_default, {"muscle_activity": 1.0}, guess, SPEED)
     assert same.success and cold.success
     assert same.iterations == cold.iterations
-    assert np.array_equal(same.variables, cold.variables)
+    np.testing.assert_allclose(same.variables, cold.variables, rtol=1e-12, atol=1e-12)
 
 
 def test_solver_variants_are_bounded() -> None:

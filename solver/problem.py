@@ -204,8 +204,16 @@ class BuiltProblem:
 
     def solver_options(self, strategy: str, epigraph: bool = False) -> dict[str, Any]:
         """The options :meth:`solver` gives ``nlpsol`` for ``strategy`` and ``epigraph``
-        (see there): the project's IPOPT settings, the strategy's, then the configuration's
-        ``ipopt_options`` over them, and the derivative Functions."""
+        (see there): the derivative Functions, the project's IPOPT settings, the
+        strategy's, the configuration's ``ipopt_options`` over them, then a polish's
+        tolerance and iteration cap (and a warm start's tolerance with
+        ``warm_to_polish``) over those.
+
+        Raises
+        ------
+        ValueError
+            An unknown strategy, or a polish without a ``polish_tolerance``.
+        """
         if strategy not in STRATEGIES:
             raise ValueError(f"unknown solver strategy {strategy!r}; known: {STRATEGIES}")
         opts: dict[str, Any] = {
@@ -221,9 +229,10 @@ class BuiltProblem:
             # KKT structure, and fewer iterations.
             "ipopt.mumps_pivot_order": 5,
             # A workspace under glibc malloc's largest mmap threshold (32 MiB) at the
-            # usual meshes, so that malloc reuses it from one factorisation to the
-            # next instead of mapping it afresh and faulting its pages in each time:
-            # the same pivots and iterations as at IPOPT's 1000 %, in less time.
+            # benchmark's 50 intervals, so that malloc reuses it from one
+            # factorisation to the next instead of mapping it afresh and faulting its
+            # pages in each time: the same pivots and iterations as at IPOPT's
+            # 1000 %, in less time.
             "ipopt.mumps_mem_percent": MUMPS_MEM_PERCENT,
             "ipopt.print_level": 0,
             "ipopt.sb": "yes",

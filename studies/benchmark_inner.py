@@ -185,7 +185,7 @@ def record(
     s: GaitSolution,
     runs: list[Run],
     problem: BuiltProblem,
-    usage: tuple[int, float] | None = None,
+    usage: tuple[int, float],
 ) -> None:
     """Keep and print one solve; ``usage``: its minor page faults and system time [s]."""
     check = epigraph_check(problem, s)
@@ -203,8 +203,8 @@ def record(
             cot_slacks=None if check is None else check[0],
             slack_gap_w=None if check is None else check[1],
             attempts=tuple(dataclasses.asdict(a) for a in s.attempts),
-            page_faults=None if usage is None else usage[0],
-            system_time_s=None if usage is None else usage[1],
+            page_faults=usage[0],
+            system_time_s=usage[1],
         )
     )
     slack = "" if check is None else f"  cot(t) {check[0]:.5f}  |t - max| {check[1]:.1e} W"
@@ -255,7 +255,7 @@ def summarise(runs: list[Run], start: str) -> dict[str, Any]:
     }
 
 
-def median_of(values: list[Any]) -> float | None:
+def median_of(values: list[int | None] | list[float | None]) -> float | None:
     """The median of the values measured (``None`` where none was)."""
     known = [v for v in values if v is not None]
     return statistics.median(known) if known else None

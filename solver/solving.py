@@ -47,11 +47,9 @@ RETRY_STRATEGY = {"adaptive": "monotone", "warm": "monotone"}
 #: its optimum (README, "Measured"; ``tests/test_epigraph.py``). A warm start's source
 #: ended with its complementarity below that, every slack as close to its floor: a first
 #: μ far above it pushes them all back, one at it leaves the active floors no room to
-#: change, so a warm start's lies between: at 3e-7 every warm start of the gait2d box's
-#: converged, as at 1e-7, and far starts crawl along their bounds for fewer iterations
-#: (README, "Measured": ``studies/epigraph_warm.py``, ``studies/benchmark_inner.py``).
+#: change, so a warm start's lies between (README, "Measured": ``studies/epigraph_warm.py``).
 #: No rule tried is robust: the counts are chaotic in μ's start and the speed.
-EPIGRAPH_MU_INIT = {"adaptive": 1e-5, "warm": 3e-7, "monotone": 1e-6, "polish": 1e-9}
+EPIGRAPH_MU_INIT = {"adaptive": 1e-5, "warm": 1e-7, "monotone": 1e-6, "polish": 1e-9}
 EPIGRAPH_COMPLEMENTARITY = 1e-9
 
 

@@ -395,3 +395,39 @@ def test_table3_weights_divide_each_by_its_walks_value() -> None:
     )
     with pytest.raises(ValueError, match="impact: normalising value 0 is not positive"):
         table3_weights({**walk, "impact": 0.0})
+
+
+def test_warm_paired_counts_each_start_against_the_first_mu() -> None:
+    sys.path.insert(0, str(ROOT / "studies"))
+    from warm_paired import paired_summary
+
+    def start(a: int, b: int, b_converged: bool = True) -> dict[str, Any]:
+        return {
+            "a": {"iterations": a, "success": True},
+            "b": {"iterations": b, "success": b_converged},
+        }
+
+    rows = [start(10, 12), start(20, 20), start(30, 25, b_converged=False)]
+    summary = paired_summary(rows, ["a", "b"])
+    assert summary["starts"] == 3
+    assert summary["a"] == {"converged": 3, "median_iterations": 20, "mean_iterations": 20.0}
+    # b: 12, 20, 25 (the last did not converge).
+    assert summary["b"] == {"converged": 2, "median_iterations": 20, "mean_iterations": 19.0}
+    assert summary["b against a"] == {"fewer": 1, "more": 1, "same": 1}
+
+
+def test_warm_paired_refuses_a_missing_storage_and_a_bad_mu(tmp_path: Path) -> None:
+    missing = f"sqlite:///{tmp_path / 'typo.db'}"
+    for args, message in (
+        (("--storage", missing), "no such file"),
+        (("--storage", missing, "--mu", "1e-7,0"), "--mu: comma-separated first μ > 0"),
+    ):
+        run = subprocess.run(
+            [sys.executable, str(ROOT / "studies" / "warm_paired.py"), *args],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert run.returncode == 2, run.stderr
+        assert message in run.stderr and "Traceback" not in run.stderr, run.stderr
+    assert not (tmp_path / "typo.db").exists(), "no storage is created"

@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from inertia import mus as first_mus
 from provenance import git_commit, header, write_summary
 
 from solver import guess as guesses
@@ -70,11 +71,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", default=None)
     args = parser.parse_args(argv)
     try:
-        mus = [float(m) for m in args.mu.split(",")]
+        mus = first_mus(args.mu)
     except ValueError:
-        parser.error(f"--mu: not a comma-separated list of numbers: {args.mu!r}")
-    if not all(m > 0 for m in mus):
-        parser.error(f"--mu: every first μ must be positive: {args.mu!r}")
+        parser.error(f"--mu: comma-separated first μ > 0, each once: {args.mu!r}")
     if args.vectors < 1:
         parser.error(f"--vectors: at least 1, got {args.vectors}")
     commit = git_commit()

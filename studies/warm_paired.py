@@ -1,15 +1,17 @@
 """A finished study's own warm starts, solved again in pairs: which first μ serves them?
 
 Benchmarks draw their warm starts; a tuner makes its own, mostly near their sources.
-This reads a finished study (its storage and artifacts) and, for each completed trial
-that started warm from another trial's gait with its multipliers, solves the trial's
-solver weights again from that same source, once with each first μ given, under the
-study's warm budget (``warm_iterations``), as the trial did. Each first μ is an IPOPT
-option over the defaults, so a variant's μ starts its polish too: the first attempts
-compare, not the totals. Prints and records, per trial, the first attempt's iterations
-and status by μ, and the paired summary: by μ, how many converged and the median and
-mean of the first attempts' iterations; for each μ after the first, for how many starts
-it took fewer, more or the same iterations as the first.
+This reads a finished study of an epigraph ``cot`` (its storage and artifacts) and, for
+each completed trial that started warm from another trial's gait with its multipliers,
+solves the trial's solver weights again from that same source, once with each first μ
+given, under the study's warm iteration budget (``warm_iterations``; no wall-time
+limit). Trials warm-started from a reference solve, or without multipliers, are
+skipped and counted. Each first μ is an IPOPT option over the study's, so a variant's μ
+starts its polish too: the first attempts compare, not the totals (both are recorded).
+Prints and records, per start, each μ's first attempt (iterations, status) and total;
+and the paired summary: by μ, how many starts converged; over the starts that converged
+at every μ, the median and mean first attempt and, for each μ after the first, for how
+many of them it took fewer, more or the same iterations as the first.
 
     python studies/warm_paired.py --storage sqlite:///out/gait2d.db --mu 1e-7,3e-7 \\
         --json studies/results/warm_paired_gait2d_epigraph.json
@@ -25,24 +27,42 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import optuna
 from inertia import mus
+from optuna.artifacts.exceptions import ArtifactNotFound
 from provenance import git_commit, header, write_summary
 
 from solver import guess as guesses
-from solver.problem import get_problem, solve
+from solver.metabolics import EPIGRAPH_MODELS
+from solver.problem import BuiltProblem, get_problem, solve
+from solver.solution import GaitSolution
+from solver.solving import NonFiniteSolutionError
 from tuner import storage
 from tuner.objective import budget_config, build_context
 
 
 def paired_summary(rows: Sequence[dict[str, Any]], labels: Sequence[str]) -> dict[str, Any]:
-    """By label: the starts that converged, and the median and mean first-attempt
-    iterations; for each label after the first, the starts where it took fewer, more or
-    the same iterations as the first label. ``rows``: one per start, each label's
-    ``{"iterations": int, "success": bool}`` under the label."""
-    out: dict[str, Any] = {"starts": len(rows)}
+    """The paired counts of :func:`main`'s starts.
+
+    Parameters
+    ----------
+    rows : one per start, each label's ``{"iterations": int, "success": bool}`` (its first
+        attempt's iterations; whether it converged) under the label.
+    labels : the variants, the first the one the others are compared with.
+
+    Returns
+    -------
+    ``starts``; by label, the starts that ``converged``; ``converged_by_all``, the starts
+    that converged under every label; over those, by label, the median and mean first
+    attempt; and for each label after the first, for how many of those it took
+    ``fewer``, ``more`` or the ``same`` iterations as the first label. A start that
+    failed sooner would otherwise count as fewer.
+    """
+    both = [r for r in rows if all(r[label]["success"] for label in labels)]
+    out: dict[str, Any] = {"starts": len(rows), "converged_by_all": len(both)}
     for label in labels:
-        its = [r[label]["iterations"] for r in rows]
+        its = [r[label]["iterations"] for r in both]
         out[label] = {
             "converged": sum(1 for r in rows if r[label]["success"]),
             "median_iterations": statistics.median(its) if its else None,
@@ -50,13 +70,47 @@ def paired_summary(rows: Sequence[dict[str, Any]], labels: Sequence[str]) -> dic
         }
     first = labels[0]
     for label in labels[1:]:
-        diff = [r[label]["iterations"] - r[first]["iterations"] for r in rows]
+        diff = [r[label]["iterations"] - r[first]["iterations"] for r in both]
         out[f"{label} against {first}"] = {
             "fewer": sum(1 for d in diff if d < 0),
             "more": sum(1 for d in diff if d > 0),
             "same": sum(1 for d in diff if d == 0),
         }
     return out
+
+
+def solved_again(
+    problem: BuiltProblem,
+    weights: dict[str, float],
+    gait: GaitSolution,
+    speed_m_s: float,
+    mean: np.ndarray,
+    weight: np.ndarray,
+) -> dict[str, Any]:
+    """A warm start from ``gait`` (with its multipliers) solved again: its first
+    attempt's iterations and status, its total iterations, whether it converged and its
+    objective. A non-finite point is a failed start, as a trial records it."""
+    try:
+        s = solve(problem, weights, guesses.from_solution(problem, gait), speed_m_s, mean, weight)
+    except NonFiniteSolutionError as exc:
+        return {
+            "iterations": exc.iterations,
+            "status": exc.status,
+            "total_iterations": exc.iterations,
+            "success": False,
+            "objective": None,
+        }
+    first = s.attempts[0]
+    if first.strategy != "warm":
+        raise RuntimeError(f"expected a warm first attempt, IPOPT ran {first.strategy!r}")
+    return {
+        "iterations": first.iterations,
+        "status": first.status,
+        "total_iterations": s.iterations,
+        # A warm start has no retry: the solve converged where its first attempt did.
+        "success": s.success,
+        "objective": s.objective,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -77,55 +131,50 @@ def main(argv: list[str] | None = None) -> int:
     try:
         backend = storage.open_storage(args.storage, must_exist=True)
         study = storage.load_named_study(backend, args.storage, args.study)
+        definition = storage.stored_definition(study)
     except ValueError as exc:
         parser.error(str(exc))
-    definition = storage.stored_definition(study)
+    # Elsewhere a warm start's μ is IPOPT's adaptive rule from 1e-4, not a first μ.
+    if definition.metabolic_model not in EPIGRAPH_MODELS:
+        parser.error(
+            f"--storage: study {study.study_name!r} does not use an epigraph cot "
+            f"(metabolic_model {definition.metabolic_model!r})"
+        )
     context = build_context(definition, {k: 1.0 for k in definition.criteria})
     mean, weight = context.tracking_targets
     warm_config = budget_config(context, start="warm", wall_time_left_s=None)
     sources = {c.source_trial: c for c in storage.candidates(study, context.nlp)}
     labels = [f"mu_init {m:g}" for m in variants]
-    rows: list[dict[str, Any]] = []
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    starts, skipped = [], 0
     for trial in sorted(complete, key=lambda t: t.number):
         attrs = trial.user_attrs
         source = attrs.get("warm_start/source_trial")
-        if source is None or not attrs.get("warm_start/multipliers", 1):
+        candidate = None if source is None else sources.get(int(source))
+        if candidate is None or not attrs.get("warm_start/multipliers", 1):
+            skipped += 1
             continue
-        candidate = sources.get(int(source))
-        if candidate is None:
-            continue
-        weights = storage.prefixed(attrs, "solver_weight/")
-        gait = storage.fetch_solution(study, candidate.artifact_id)
+        try:
+            gait = storage.fetch_solution(study, candidate.artifact_id)
+        except (OSError, ValueError, ArtifactNotFound) as exc:
+            parser.error(f"--storage: trial {source}'s solution cannot be read: {exc}")
+        starts.append((trial, int(source), gait))
+    rows: list[dict[str, Any]] = []
+    for trial, source, gait in starts:
+        weights = storage.prefixed(trial.user_attrs, "solver_weight/")
         row: dict[str, Any] = {
             "trial": trial.number,
-            "source_trial": int(source),
-            "stored_iterations": attrs.get("solver/iterations"),
+            "source_trial": source,
+            "stored_iterations": trial.user_attrs.get("solver/iterations"),
             "weights": weights,
         }
         for label, mu in zip(labels, variants, strict=True):
-            problem = get_problem(
-                dataclasses.replace(warm_config, ipopt_options=(("mu_init", mu),))
-            )
-            s = solve(
-                problem,
-                weights,
-                guesses.from_solution(problem, gait),
-                context.speed_m_s,
-                mean,
-                weight,
-            )
-            first = s.attempts[0]
-            row[label] = {
-                "iterations": first.iterations,
-                "status": first.status,
-                # A warm start has no retry: the solve converged where its first attempt did.
-                "success": s.success,
-                "objective": s.objective,
-            }
+            options = (*warm_config.ipopt_options, ("mu_init", mu))
+            problem = get_problem(dataclasses.replace(warm_config, ipopt_options=options))
+            row[label] = solved_again(problem, weights, gait, context.speed_m_s, mean, weight)
         rows.append(row)
         print(
-            f"trial {trial.number:3d} from {int(source):3d}: "
+            f"trial {trial.number:3d} from {source:3d}: "
             + ", ".join(f"{label} {row[label]['iterations']}" for label in labels),
             flush=True,
         )
@@ -137,6 +186,7 @@ def main(argv: list[str] | None = None) -> int:
         "metabolic_model": definition.metabolic_model,
         "speed_m_s": context.speed_m_s,
         "warm_iterations": definition.budget.warm_iterations,
+        "skipped_trials": skipped,
         "summary": paired_summary(rows, labels),
         "runs": rows,
     }

@@ -397,7 +397,7 @@ def test_table3_weights_divide_each_by_its_walks_value() -> None:
         table3_weights({**walk, "impact": 0.0})
 
 
-def test_warm_paired_counts_each_start_against_the_first_mu() -> None:
+def test_warm_paired_counts_the_starts_that_converged_under_every_mu() -> None:
     sys.path.insert(0, str(ROOT / "studies"))
     from warm_paired import paired_summary
 
@@ -407,12 +407,13 @@ def test_warm_paired_counts_each_start_against_the_first_mu() -> None:
             "b": {"iterations": b, "success": b_converged},
         }
 
-    rows = [start(10, 12), start(20, 20), start(30, 25, b_converged=False)]
+    # The last start fails sooner under b: not a start b served better.
+    rows = [start(10, 12), start(20, 20), start(30, 24), start(300, 120, b_converged=False)]
     summary = paired_summary(rows, ["a", "b"])
-    assert summary["starts"] == 3
-    assert summary["a"] == {"converged": 3, "median_iterations": 20, "mean_iterations": 20.0}
-    # b: 12, 20, 25 (the last did not converge).
-    assert summary["b"] == {"converged": 2, "median_iterations": 20, "mean_iterations": 19.0}
+    assert summary["starts"] == 4 and summary["converged_by_all"] == 3
+    # Over the three that converged under both: a 10, 20, 30; b 12, 20, 24.
+    assert summary["a"] == {"converged": 4, "median_iterations": 20, "mean_iterations": 20.0}
+    assert summary["b"] == {"converged": 3, "median_iterations": 20, "mean_iterations": 56 / 3}
     assert summary["b against a"] == {"fewer": 1, "more": 1, "same": 1}
 
 
@@ -421,6 +422,7 @@ def test_warm_paired_refuses_a_missing_storage_and_a_bad_mu(tmp_path: Path) -> N
     for args, message in (
         (("--storage", missing), "no such file"),
         (("--storage", missing, "--mu", "1e-7,0"), "--mu: comma-separated first μ > 0"),
+        (("--storage", missing, "--mu", "1e-7,1e-7"), "--mu: comma-separated first μ > 0"),
     ):
         run = subprocess.run(
             [sys.executable, str(ROOT / "studies" / "warm_paired.py"), *args],

@@ -6,8 +6,10 @@ each completed trial that started warm from another trial's gait with its multip
 solves the trial's solver weights again from that same source, once with each first μ
 given, under the study's warm iteration budget (``warm_iterations``; no wall-time
 limit). Trials warm-started from a reference solve, or without multipliers, are
-skipped and counted. Each first μ is an IPOPT option over the study's, so a variant's μ
-starts its polish too: the first attempts compare, not the totals (both are recorded).
+skipped and counted. Each start records the trial's own stored warm attempt beside the
+re-solves: at the study's default first μ the first attempt repeats it. Each first μ is
+an IPOPT option over the study's, so a variant's μ starts its polish too: the first
+attempts compare, not the totals (both are recorded).
 Prints and records, per start, each μ's first attempt (iterations, status) and total;
 and the paired summary: by μ, how many starts converged; over the starts that converged
 at every μ, the median and mean first attempt and, for each μ after the first, for how
@@ -154,18 +156,26 @@ def main(argv: list[str] | None = None) -> int:
         if candidate is None or not attrs.get("warm_start/multipliers", 1):
             skipped += 1
             continue
+        own = storage.artifact_id(trial.system_attrs, storage.SOLUTION_FILE)
         try:
             gait = storage.fetch_solution(study, candidate.artifact_id)
+            # The trial's own warm attempt, where its stored solve began with it (not
+            # where a failed warm start was solved again cold).
+            attempts = () if own is None else storage.fetch_solution(study, own).attempts
         except (OSError, ValueError, ArtifactNotFound) as exc:
-            parser.error(f"--storage: trial {source}'s solution cannot be read: {exc}")
-        starts.append((trial, int(source), gait))
+            parser.error(f"--storage: trial {trial.number}'s solutions cannot be read: {exc}")
+        warm_attempt = (
+            attempts[0].iterations if attempts and attempts[0].strategy == "warm" else None
+        )
+        starts.append((trial, int(source), gait, warm_attempt))
     rows: list[dict[str, Any]] = []
-    for trial, source, gait in starts:
+    for trial, source, gait, warm_attempt in starts:
         weights = storage.prefixed(trial.user_attrs, "solver_weight/")
         row: dict[str, Any] = {
             "trial": trial.number,
             "source_trial": source,
             "stored_iterations": trial.user_attrs.get("solver/iterations"),
+            "stored_warm_attempt": warm_attempt,
             "weights": weights,
         }
         for label, mu in zip(labels, variants, strict=True):
@@ -187,6 +197,12 @@ def main(argv: list[str] | None = None) -> int:
         "speed_m_s": context.speed_m_s,
         "warm_iterations": definition.budget.warm_iterations,
         "skipped_trials": skipped,
+        # Whether the re-solves are the trials' own: the first μ's first attempts against
+        # the stored warm attempts (the same where the first μ is the study's default).
+        "first_mu_reproduces_stored_warm_attempt": {
+            "same": sum(1 for r in rows if r["stored_warm_attempt"] == r[labels[0]]["iterations"]),
+            "of": sum(1 for r in rows if r["stored_warm_attempt"] is not None),
+        },
         "summary": paired_summary(rows, labels),
         "runs": rows,
     }

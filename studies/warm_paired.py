@@ -5,11 +5,12 @@ This reads a finished study of an epigraph ``cot`` (its storage and artifacts) a
 each completed trial that started warm from another trial's gait with its multipliers,
 solves the trial's solver weights again from that same source, once with each first μ
 given, under the study's warm iteration budget (``warm_iterations``; no wall-time
-limit). Trials warm-started from a reference solve, or without multipliers, are
-skipped and counted. Each start records the trial's own stored warm attempt beside the
-re-solves: at the study's default first μ the first attempt repeats it. Each first μ is
-an IPOPT option over the study's, so a variant's μ starts its polish too: the first
-attempts compare, not the totals (both are recorded).
+limit). Other trials (cold, warm-started from a reference solve or without multipliers,
+or from a trial that is no candidate) are skipped and counted. Each start records the
+trial's own stored warm attempt beside the re-solves: at the project's default first μ
+(``solver.solving.EPIGRAPH_MU_INIT``), when it is among those given, the first attempt
+repeats it. Each first μ is an IPOPT option over the study's, so a variant's μ starts
+its polish too: the first attempts compare, not the totals (both are recorded).
 Prints and records, per start, each μ's first attempt (iterations, status) and total;
 and the paired summary: by μ, how many starts converged; over the starts that converged
 at every μ, the median and mean first attempt and, for each μ after the first, for how
@@ -31,7 +32,7 @@ from typing import Any
 
 import numpy as np
 import optuna
-from inertia import mus
+from inertia import mus as first_mus
 from optuna.artifacts.exceptions import ArtifactNotFound
 from provenance import git_commit, header, write_summary
 
@@ -39,7 +40,7 @@ from solver import guess as guesses
 from solver.metabolics import EPIGRAPH_MODELS
 from solver.problem import BuiltProblem, get_problem, solve
 from solver.solution import GaitSolution
-from solver.solving import NonFiniteSolutionError
+from solver.solving import EPIGRAPH_MU_INIT, NonFiniteSolutionError
 from tuner import storage
 from tuner.objective import budget_config, build_context
 
@@ -91,7 +92,8 @@ def solved_again(
 ) -> dict[str, Any]:
     """A warm start from ``gait`` (with its multipliers) solved again: its first
     attempt's iterations and status, its total iterations, whether it converged and its
-    objective. A non-finite point is a failed start, as a trial records it."""
+    objective. A non-finite point is a failed start, as a trial records it; its
+    iterations are then those of all its attempts (the error carries no others)."""
     try:
         s = solve(problem, weights, guesses.from_solution(problem, gait), speed_m_s, mean, weight)
     except NonFiniteSolutionError as exc:
@@ -125,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", default=None)
     args = parser.parse_args(argv)
     try:
-        variants = mus(args.mu)
+        variants = first_mus(args.mu)
     except ValueError:
         parser.error(f"--mu: comma-separated first μ > 0, each once: {args.mu!r}")
     commit = git_commit()
@@ -147,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
     warm_config = budget_config(context, start="warm", wall_time_left_s=None)
     sources = {c.source_trial: c for c in storage.candidates(study, context.nlp)}
     labels = [f"mu_init {m:g}" for m in variants]
+    default_mu = EPIGRAPH_MU_INIT["warm"]
+    default = next((lab for lab, m in zip(labels, variants, strict=True) if m == default_mu), None)
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     starts, skipped = [], 0
     for trial in sorted(complete, key=lambda t: t.number):
@@ -197,10 +201,13 @@ def main(argv: list[str] | None = None) -> int:
         "speed_m_s": context.speed_m_s,
         "warm_iterations": definition.budget.warm_iterations,
         "skipped_trials": skipped,
-        # Whether the re-solves are the trials' own: the first μ's first attempts against
-        # the stored warm attempts (the same where the first μ is the study's default).
-        "first_mu_reproduces_stored_warm_attempt": {
-            "same": sum(1 for r in rows if r["stored_warm_attempt"] == r[labels[0]]["iterations"]),
+        "default_warm_mu_init": default_mu,
+        # Whether the re-solves are the trials' own: at the default first μ (when it is
+        # among the variants) the first attempts against the stored warm attempts.
+        "default_mu_repeats_stored_warm_attempt": None
+        if default is None
+        else {
+            "same": sum(1 for r in rows if r["stored_warm_attempt"] == r[default]["iterations"]),
             "of": sum(1 for r in rows if r["stored_warm_attempt"] is not None),
         },
         "summary": paired_summary(rows, labels),

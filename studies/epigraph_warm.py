@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from inertia import mus as first_mus
+from inertia import mu_option
 from provenance import git_commit, header, write_summary
 
 from solver import guess as guesses
@@ -70,10 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mu", default="1e-5,1e-6,1e-7,1e-8,1e-9", help="first μ of each variant")
     parser.add_argument("--json", default=None)
     args = parser.parse_args(argv)
-    try:
-        mus = first_mus(args.mu)
-    except ValueError:
-        parser.error(f"--mu: comma-separated first μ > 0, each once: {args.mu!r}")
+    mus = mu_option(parser, args.mu)
     if args.vectors < 1:
         parser.error(f"--vectors: at least 1, got {args.vectors}")
     commit = git_commit()

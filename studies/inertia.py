@@ -308,6 +308,14 @@ def mus(text: str) -> list[float]:
     return values
 
 
+def mu_option(parser: argparse.ArgumentParser, text: str, flag: str = "--mu") -> list[float]:
+    """:func:`mus` of a script's ``flag``, or the parser's one-line error naming it."""
+    try:
+        return mus(text)
+    except ValueError:
+        parser.error(f"{flag}: comma-separated first μ > 0, each once: {text!r}")
+
+
 def warm_rows(
     args: argparse.Namespace,
     config: ProblemConfig,

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 import optuna
-from inertia import mus as first_mus
+from inertia import mu_option
 from optuna.artifacts.exceptions import ArtifactNotFound
 from provenance import git_commit, header, write_summary
 
@@ -126,10 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mu", default="1e-7,3e-7", help="first μ of each variant")
     parser.add_argument("--json", default=None)
     args = parser.parse_args(argv)
-    try:
-        variants = first_mus(args.mu)
-    except ValueError:
-        parser.error(f"--mu: comma-separated first μ > 0, each once: {args.mu!r}")
+    variants = mu_option(parser, args.mu)
     commit = git_commit()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:

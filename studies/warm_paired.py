@@ -11,13 +11,19 @@ trial's own stored warm attempt beside the re-solves: at the project's default f
 (``solver.solving.EPIGRAPH_MU_INIT``), when it is among those given, the first attempt
 repeats it. Each first μ is an IPOPT option over the study's, so a variant's μ starts
 its polish too: the first attempts compare, not the totals (both are recorded).
-Prints and records, per start, each μ's first attempt (iterations, status) and total;
-and the paired summary: by μ, how many starts converged; over the starts that converged
-at every μ, the median and mean first attempt and, for each μ after the first, for how
-many of them it took fewer, more or the same iterations as the first.
+With ``--beside NAME=VALUE`` (repeatable) each start is solved again at each first μ
+with those IPOPT options over the study's too (say ``mu_strategy=monotone``, the warm
+start's barrier rule before adaptive μ), right after the same μ without them.
+Prints and records, per start, each variant's first attempt (iterations, status, wall
+time) and total; and the paired summary: by variant, how many starts converged; over the
+starts that converged under every variant, the median and mean first attempt and its
+median wall time and, for each variant after the first, for how many of them it took
+fewer, more or the same iterations as the first.
 
     python studies/warm_paired.py --storage sqlite:///out/gait2d.db --mu 1e-7,3e-7 \\
         --json studies/results/warm_paired_gait2d_epigraph.json
+    python studies/warm_paired.py --storage sqlite:///out/gait2d.db --mu 1e-7 \\
+        --beside mu_strategy=monotone
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ from typing import Any
 
 import numpy as np
 import optuna
+from benchmark_inner import ipopt_options
 from inertia import mu_option
 from optuna.artifacts.exceptions import ArtifactNotFound
 from provenance import git_commit, header, write_summary
@@ -50,17 +57,18 @@ def paired_summary(rows: Sequence[dict[str, Any]], labels: Sequence[str]) -> dic
 
     Parameters
     ----------
-    rows : one per start, each label's ``{"iterations": int, "success": bool}`` (its first
-        attempt's iterations; whether it converged) under the label.
+    rows : one per start, each label's ``{"iterations": int, "wall_time_s": float,
+        "success": bool}`` (its first attempt's iterations and wall time [s]; whether it
+        converged) under the label.
     labels : the variants, the first the one the others are compared with.
 
     Returns
     -------
     ``starts``; by label, the starts that ``converged``; ``converged_by_all``, the starts
     that converged under every label; over those, by label, the median and mean first
-    attempt; and for each label after the first, for how many of those it took
-    ``fewer``, ``more`` or the ``same`` iterations as the first label. A start that
-    failed sooner would otherwise count as fewer.
+    attempt and its median wall time [s]; and for each label after the first, for how
+    many of those it took ``fewer``, ``more`` or the ``same`` iterations as the first
+    label. A start that failed sooner would otherwise count as fewer.
     """
     both = [r for r in rows if all(r[label]["success"] for label in labels)]
     out: dict[str, Any] = {"starts": len(rows), "converged_by_all": len(both)}
@@ -70,6 +78,9 @@ def paired_summary(rows: Sequence[dict[str, Any]], labels: Sequence[str]) -> dic
             "converged": sum(1 for r in rows if r[label]["success"]),
             "median_iterations": statistics.median(its) if its else None,
             "mean_iterations": statistics.fmean(its) if its else None,
+            "median_wall_time_s": statistics.median(r[label]["wall_time_s"] for r in both)
+            if both
+            else None,
         }
     first = labels[0]
     for label in labels[1:]:
@@ -91,15 +102,17 @@ def solved_again(
     weight: np.ndarray,
 ) -> dict[str, Any]:
     """A warm start from ``gait`` (with its multipliers) solved again: its first
-    attempt's iterations and status, its total iterations, whether it converged and its
-    objective. A non-finite point is a failed start, as a trial records it; its
-    iterations are then those of all its attempts (the error carries no others)."""
+    attempt's iterations, status and wall time [s], its total iterations, whether it
+    converged and its objective. A non-finite point is a failed start, as a trial records
+    it; its iterations are then those of all its attempts and its wall time ``None`` (the
+    error carries no others)."""
     try:
         s = solve(problem, weights, guesses.from_solution(problem, gait), speed_m_s, mean, weight)
     except NonFiniteSolutionError as exc:
         return {
             "iterations": exc.iterations,
             "status": exc.status,
+            "wall_time_s": None,
             "total_iterations": exc.iterations,
             "success": False,
             "objective": None,
@@ -110,6 +123,7 @@ def solved_again(
     return {
         "iterations": first.iterations,
         "status": first.status,
+        "wall_time_s": first.wall_time_s,
         "total_iterations": s.iterations,
         # A warm start has no retry: the solve converged where its first attempt did.
         "success": s.success,
@@ -124,9 +138,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--storage", required=True, help="the finished study's storage URL")
     parser.add_argument("--study", default=None, help="its name (default: the only study)")
     parser.add_argument("--mu", default="1e-7,3e-7", help="first μ of each variant")
+    parser.add_argument(
+        "--beside",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="solve every start again at each first μ with this IPOPT option too "
+        "(repeatable), e.g. mu_strategy=monotone",
+    )
     parser.add_argument("--json", default=None)
     args = parser.parse_args(argv)
-    variants = mu_option(parser, args.mu)
+    first_mus = mu_option(parser, args.mu)
+    try:
+        beside = ipopt_options(args.beside, "--beside")
+    except ValueError as exc:
+        parser.error(str(exc))
     commit = git_commit()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
@@ -145,9 +171,16 @@ def main(argv: list[str] | None = None) -> int:
     mean, weight = context.tracking_targets
     warm_config = budget_config(context, start="warm", wall_time_left_s=None)
     sources = {c.source_trial: c for c in storage.candidates(study, context.nlp)}
-    labels = [f"mu_init {m:g}" for m in variants]
+    # Each first μ alone, then with the --beside options: the pairs run side by side.
+    variants: dict[str, tuple[tuple[str, str | float | int], ...]] = {}
+    for mu in first_mus:
+        variants[f"mu_init {mu:g}"] = (("mu_init", mu),)
+        if beside:
+            named = " ".join(f"{k}={v}" for k, v in beside)
+            variants[f"mu_init {mu:g}, {named}"] = (("mu_init", mu), *beside)
+    labels = list(variants)
     default_mu = EPIGRAPH_MU_INIT["warm"]
-    default = next((lab for lab, m in zip(labels, variants, strict=True) if m == default_mu), None)
+    default = f"mu_init {default_mu:g}" if default_mu in first_mus else None
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     starts, skipped = [], 0
     for trial in sorted(complete, key=lambda t: t.number):
@@ -179,8 +212,8 @@ def main(argv: list[str] | None = None) -> int:
             "stored_warm_attempt": warm_attempt,
             "weights": weights,
         }
-        for label, mu in zip(labels, variants, strict=True):
-            options = (*warm_config.ipopt_options, ("mu_init", mu))
+        for label, extra in variants.items():
+            options = (*warm_config.ipopt_options, *extra)
             problem = get_problem(dataclasses.replace(warm_config, ipopt_options=options))
             row[label] = solved_again(problem, weights, gait, context.speed_m_s, mean, weight)
         rows.append(row)
@@ -199,6 +232,7 @@ def main(argv: list[str] | None = None) -> int:
         "warm_iterations": definition.budget.warm_iterations,
         "skipped_trials": skipped,
         "default_warm_mu_init": default_mu,
+        "beside_options": dict(beside),
         # Whether the re-solves are the trials' own: at the default first μ (when it is
         # among the variants) the first attempts against the stored warm attempts.
         "default_mu_repeats_stored_warm_attempt": None

@@ -402,9 +402,10 @@ def test_warm_paired_counts_the_starts_that_converged_under_every_mu() -> None:
     from warm_paired import paired_summary
 
     def start(a: int, b: int, b_converged: bool = True) -> dict[str, Any]:
+        # Wall times of 0.1 s per iteration under a, 0.05 s under b.
         return {
-            "a": {"iterations": a, "success": True},
-            "b": {"iterations": b, "success": b_converged},
+            "a": {"iterations": a, "wall_time_s": a / 10, "success": True},
+            "b": {"iterations": b, "wall_time_s": b / 20, "success": b_converged},
         }
 
     # The last start fails sooner under b: not a start b served better.
@@ -412,8 +413,18 @@ def test_warm_paired_counts_the_starts_that_converged_under_every_mu() -> None:
     summary = paired_summary(rows, ["a", "b"])
     assert summary["starts"] == 4 and summary["converged_by_all"] == 3
     # Over the three that converged under both: a 10, 20, 30; b 12, 20, 24.
-    assert summary["a"] == {"converged": 4, "median_iterations": 20, "mean_iterations": 20.0}
-    assert summary["b"] == {"converged": 3, "median_iterations": 20, "mean_iterations": 56 / 3}
+    assert summary["a"] == {
+        "converged": 4,
+        "median_iterations": 20,
+        "mean_iterations": 20.0,
+        "median_wall_time_s": 2.0,
+    }
+    assert summary["b"] == {
+        "converged": 3,
+        "median_iterations": 20,
+        "mean_iterations": 56 / 3,
+        "median_wall_time_s": 1.0,
+    }
     assert summary["b against a"] == {"fewer": 1, "more": 1, "same": 1}
 
 
@@ -423,6 +434,7 @@ def test_warm_paired_refuses_a_missing_storage_and_a_bad_mu(tmp_path: Path) -> N
         (("--storage", missing), "no such file"),
         (("--storage", missing, "--mu", "1e-7,0"), "--mu: comma-separated first μ > 0"),
         (("--storage", missing, "--mu", "1e-7,1e-7"), "--mu: comma-separated first μ > 0"),
+        (("--storage", missing, "--beside", "mu_max"), "--beside wants NAME=VALUE"),
     ):
         run = subprocess.run(
             [sys.executable, str(ROOT / "studies" / "warm_paired.py"), *args],

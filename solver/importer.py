@@ -185,7 +185,7 @@ def merge_segments(
         parts = [b for b in body if frames[b].segment == name]
         mass = sum(body[b]["mass"] for b in parts)
         coms = {b: frames[b].point(body[b]["com"]) for b in parts}
-        com = sum(body[b]["mass"] * coms[b] for b in parts) / mass
+        com = np.sum([body[b]["mass"] * coms[b] for b in parts], axis=0) / mass
         inertia = sum(
             body[b]["inertia_z"] + body[b]["mass"] * float(np.sum((coms[b] - com) ** 2))
             for b in parts

@@ -66,6 +66,7 @@ from solver.pointwise import PointKernel, point_kernel
 from solver.solving import (
     EPIGRAPH_COMPLEMENTARITY,
     EPIGRAPH_MU_INIT,
+    EPIGRAPH_WARM_MU_MAX,
     INTERRUPTED_STATUS,
     STRATEGIES,
     NonFiniteSolutionError,
@@ -267,6 +268,9 @@ class BuiltProblem:
                     "ipopt.bound_mult_init_method": "mu-based",
                 }
             )
+            if strategy == "warm":
+                opts["ipopt.mu_strategy"] = "adaptive"
+                opts["ipopt.mu_max"] = EPIGRAPH_WARM_MU_MAX
         opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
         # After the user's options: a polish is defined by its own tolerance, and
         # takes no more iterations than an attempt may.
@@ -285,8 +289,9 @@ class BuiltProblem:
         the initial point and multipliers; adaptive μ from 1e-4; to ``polish_tolerance`` with
         ``warm_to_polish``), ``polish`` (``warm`` to
         ``polish_tolerance`` within ``polish_iterations``, from a converged solution).
-        ``epigraph`` (a solve where an epigraph ``cot`` weighs): monotone μ from
-        :data:`solver.solving.EPIGRAPH_MU_INIT` of the strategy whatever the strategy, and
+        ``epigraph`` (a solve where an epigraph ``cot`` weighs): μ from
+        :data:`solver.solving.EPIGRAPH_MU_INIT` of the strategy, monotone but for a warm
+        start's (adaptive, at most :data:`solver.solving.EPIGRAPH_WARM_MU_MAX`), and
         complementarity below :data:`solver.solving.EPIGRAPH_COMPLEMENTARITY`.
 
         The variants share the problem's derivative Functions (built once, small) and are

@@ -48,8 +48,16 @@ RETRY_STRATEGY = {"adaptive": "monotone", "warm": "monotone"}
 #: ended with its complementarity below that, every slack as close to its floor: a first
 #: μ far above it pushes them all back, one at it leaves the active floors no room to
 #: change, so a warm start's lies between (README, "Measured": ``studies/epigraph_warm.py``).
-#: No rule tried is robust: the counts are chaotic in μ's start and the speed.
+#: No first μ serves every start: the counts are chaotic in μ's start and the speed.
 EPIGRAPH_MU_INIT = {"adaptive": 1e-5, "warm": 1e-7, "monotone": 1e-6, "polish": 1e-9}
+#: A warm start's μ under an epigraph ``cot``: IPOPT's adaptive rule from its first μ,
+#: kept at or below this. At a fixed small μ each step that the fraction to the boundary
+#: cuts brings one more bound into play, and new weights move many (an excitation to its
+#: floor here, a slack there): the far starts take a step per bound. The adaptive rule
+#: raises μ for those and drops it at once for near ones; with a ceiling as high as the
+#: cold start's first μ it stalls high again, and two of a search's warm starts ran out of
+#: their budget (README, "Measured": ``studies/warm_paired.py``).
+EPIGRAPH_WARM_MU_MAX = 1e-6
 EPIGRAPH_COMPLEMENTARITY = 1e-9
 
 

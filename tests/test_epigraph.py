@@ -4,6 +4,8 @@ maximum of its floors."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -21,7 +23,12 @@ from solver.problem import (
     takes_multipliers,
 )
 from solver.solution import GaitSolution
-from solver.solving import epigraph_constraints, epigraph_floor, evaluate_points
+from solver.solving import (
+    EPIGRAPH_WARM_MU_MAX,
+    epigraph_constraints,
+    epigraph_floor,
+    evaluate_points,
+)
 from tuner.definition import StudyDefinition
 
 EPIGRAPH = "bhargava2004_epigraph"
@@ -155,6 +162,35 @@ def test_a_solve_stops_at_its_optimum_complementarity_and_all() -> None:
     assert stopped.success and optimum.success
     assert [a.strategy for a in stopped.attempts] == ["adaptive"]
     assert abs(stopped.objective / optimum.objective - 1) < 1e-5
+
+
+def test_a_warm_start_under_new_weights_reaches_the_monotone_rules_optimum(
+    problem: BuiltProblem, cot: GaitSolution
+) -> None:
+    """A warm start with multipliers runs adaptive μ under its ceiling
+    (:data:`solver.solving.EPIGRAPH_WARM_MU_MAX`); a user's ``mu_strategy`` still comes
+    over it, and from the same start the monotone rule it replaced reaches the same
+    optimum (each slack on its floors)."""
+    warm = problem.solver_options("warm", epigraph=True)
+    assert warm["ipopt.mu_strategy"] == "adaptive"
+    assert warm["ipopt.mu_max"] == EPIGRAPH_WARM_MU_MAX and warm["ipopt.mu_init"] < 1e-6
+    assert problem.solver_options("polish", epigraph=True)["ipopt.mu_strategy"] == "monotone"
+    monotone = get_problem(
+        dataclasses.replace(problem.config, ipopt_options=(("mu_strategy", "monotone"),))
+    )
+    assert monotone.solver_options("warm", epigraph=True)["ipopt.mu_strategy"] == "monotone"
+    assert cot.success, cot.diagnosis()
+    led = {"cot": 1.0, "muscle_activity": 10.0, "head_stability": 20.0}
+    start = guesses.from_solution(problem, cot)
+    assert takes_multipliers(problem, led, start)
+    adaptive, fixed = (solve(p, led, start, SPEED) for p in (problem, monotone))
+    for s in (adaptive, fixed):
+        assert s.success, s.diagnosis()
+        assert [a.strategy for a in s.attempts] == ["warm", "polish"]
+    assert adaptive.objective == pytest.approx(fixed.objective, rel=1e-6)
+    rows = problem.layout.epigraph_rows
+    _, _, x, u = problem.unpack(adaptive.variables, SPEED)
+    assert np.abs(u[rows] - epigraph_floor(problem, x, u)).max() < 0.02  # W
 
 
 def test_a_solve_without_cot_warm_from_one_with_it_drops_the_slacks_multipliers(

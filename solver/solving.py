@@ -55,8 +55,8 @@ EPIGRAPH_MU_INIT = {"adaptive": 1e-5, "warm": 1e-7, "monotone": 1e-6, "polish": 
 #: cuts brings one more bound into play, and new weights move many (an excitation to its
 #: floor here, a slack there): the far starts take a step per bound. The adaptive rule
 #: raises μ for those and drops it at once for near ones; with a ceiling as high as the
-#: cold start's first μ it stalls high again, and two of a search's warm starts ran out of
-#: their budget (README, "Measured": ``studies/warm_paired.py``).
+#: cold start's first μ it stalls high again, and starts run out of their budget (README,
+#: "Measured": ``studies/warm_paired.py``).
 EPIGRAPH_WARM_MU_MAX = 1e-6
 EPIGRAPH_COMPLEMENTARITY = 1e-9
 

@@ -66,7 +66,6 @@ from solver.pointwise import PointKernel, point_kernel
 from solver.solving import (
     EPIGRAPH_COMPLEMENTARITY,
     EPIGRAPH_MU_INIT,
-    EPIGRAPH_WARM_MU_MAX,
     INTERRUPTED_STATUS,
     STRATEGIES,
     NonFiniteSolutionError,
@@ -270,8 +269,11 @@ class BuiltProblem:
             )
             if strategy == "warm":
                 opts["ipopt.mu_strategy"] = "adaptive"
-                opts["ipopt.mu_max"] = EPIGRAPH_WARM_MU_MAX
         opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
+        # After the user's options: an epigraph warm start's μ never rises above its
+        # first μ, whichever that is, unless the user sets the ceiling.
+        if epigraph and strategy == "warm" and "mu_max" not in dict(self.config.ipopt_options):
+            opts["ipopt.mu_max"] = opts["ipopt.mu_init"]
         # After the user's options: a polish is defined by its own tolerance, and
         # takes no more iterations than an attempt may.
         if strategy == "polish":
@@ -291,8 +293,9 @@ class BuiltProblem:
         ``polish_tolerance`` within ``polish_iterations``, from a converged solution).
         ``epigraph`` (a solve where an epigraph ``cot`` weighs): μ from
         :data:`solver.solving.EPIGRAPH_MU_INIT` of the strategy, monotone but for a warm
-        start's (adaptive, at most :data:`solver.solving.EPIGRAPH_WARM_MU_MAX`), and
-        complementarity below :data:`solver.solving.EPIGRAPH_COMPLEMENTARITY`.
+        start's (adaptive, never above its first μ; see
+        :data:`solver.solving.EPIGRAPH_MU_INIT`), and complementarity below
+        :data:`solver.solving.EPIGRAPH_COMPLEMENTARITY`.
 
         The variants share the problem's derivative Functions (built once, small) and are
         kept by strategy, ``epigraph`` and :data:`IPOPT_FIELDS` for every configuration of

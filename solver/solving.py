@@ -48,16 +48,13 @@ RETRY_STRATEGY = {"adaptive": "monotone", "warm": "monotone"}
 #: ended with its complementarity below that, every slack as close to its floor: a first
 #: μ far above it pushes them all back, one at it leaves the active floors no room to
 #: change, so a warm start's lies between (README, "Measured": ``studies/epigraph_warm.py``).
-#: No first μ serves every start: the counts are chaotic in μ's start and the speed.
+#: No first μ serves every start: the counts are chaotic in μ's start and the speed. From
+#: it a warm start runs IPOPT's adaptive rule, never above it (:meth:`BuiltProblem.solver`):
+#: a near start's μ then drops at once, where monotone μ solves one barrier problem after
+#: another; a ceiling above the first μ lets the rule raise μ for far starts, whose
+#: iterations it cuts, but then it stalls high on some of them, as a larger first μ does,
+#: and they run out of their budget (README, "Measured": ``studies/warm_paired.py``).
 EPIGRAPH_MU_INIT = {"adaptive": 1e-5, "warm": 1e-7, "monotone": 1e-6, "polish": 1e-9}
-#: A warm start's μ under an epigraph ``cot``: IPOPT's adaptive rule from its first μ,
-#: kept at or below this. At a fixed small μ each step that the fraction to the boundary
-#: cuts brings one more bound into play, and new weights move many (an excitation to its
-#: floor here, a slack there): the far starts take a step per bound. The adaptive rule
-#: raises μ for those and drops it at once for near ones; with a ceiling as high as the
-#: cold start's first μ it stalls high again, and starts run out of their budget (README,
-#: "Measured": ``studies/warm_paired.py``).
-EPIGRAPH_WARM_MU_MAX = 1e-6
 EPIGRAPH_COMPLEMENTARITY = 1e-9
 
 

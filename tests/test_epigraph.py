@@ -24,7 +24,7 @@ from solver.problem import (
 )
 from solver.solution import GaitSolution
 from solver.solving import (
-    EPIGRAPH_WARM_MU_MAX,
+    EPIGRAPH_MU_INIT,
     epigraph_constraints,
     epigraph_floor,
     evaluate_points,
@@ -167,14 +167,18 @@ def test_a_solve_stops_at_its_optimum_complementarity_and_all() -> None:
 def test_a_warm_start_under_new_weights_reaches_the_monotone_rules_optimum(
     problem: BuiltProblem, cot: GaitSolution
 ) -> None:
-    """A warm start with multipliers runs adaptive μ under its ceiling
-    (:data:`solver.solving.EPIGRAPH_WARM_MU_MAX`); a user's ``mu_strategy`` still comes
-    over it, and from the same start the monotone rule it replaced reaches the same
-    optimum (each slack on its floors)."""
+    """A warm start with multipliers runs adaptive μ, never above its first μ (the
+    user's, where set; a user's ceiling and ``mu_strategy`` come over the rule), and from
+    the same start the monotone rule it replaced reaches the same optimum (each slack on
+    its floors)."""
     warm = problem.solver_options("warm", epigraph=True)
     assert warm["ipopt.mu_strategy"] == "adaptive"
-    assert warm["ipopt.mu_max"] == EPIGRAPH_WARM_MU_MAX and warm["ipopt.mu_init"] < 1e-6
+    assert warm["ipopt.mu_max"] == warm["ipopt.mu_init"] == EPIGRAPH_MU_INIT["warm"]
+    assert "ipopt.mu_max" not in problem.solver_options("warm")
     assert problem.solver_options("polish", epigraph=True)["ipopt.mu_strategy"] == "monotone"
+    for options, ceiling in (((("mu_init", 3e-7),), 3e-7), ((("mu_max", 1e-6),), 1e-6)):
+        user = get_problem(dataclasses.replace(problem.config, ipopt_options=options))
+        assert user.solver_options("warm", epigraph=True)["ipopt.mu_max"] == ceiling
     monotone = get_problem(
         dataclasses.replace(problem.config, ipopt_options=(("mu_strategy", "monotone"),))
     )

@@ -270,8 +270,9 @@ class BuiltProblem:
             if strategy == "warm":
                 opts["ipopt.mu_strategy"] = "adaptive"
         opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
-        # After the user's options: an epigraph warm start's μ never rises above its
-        # first μ, whichever that is, unless the user sets the ceiling.
+        # After the user's options: an epigraph warm start's adaptive μ stays at or
+        # below its configured first μ (the user's, if set; adaptive μ does not start
+        # from it), unless the user sets the ceiling itself.
         if epigraph and strategy == "warm" and "mu_max" not in dict(self.config.ipopt_options):
             opts["ipopt.mu_max"] = opts["ipopt.mu_init"]
         # After the user's options: a polish is defined by its own tolerance, and
@@ -291,10 +292,9 @@ class BuiltProblem:
         the initial point and multipliers; adaptive μ from 1e-4; to ``polish_tolerance`` with
         ``warm_to_polish``), ``polish`` (``warm`` to
         ``polish_tolerance`` within ``polish_iterations``, from a converged solution).
-        ``epigraph`` (a solve where an epigraph ``cot`` weighs): μ from
-        :data:`solver.solving.EPIGRAPH_MU_INIT` of the strategy, monotone but for a warm
-        start's (adaptive, never above its first μ; see
-        :data:`solver.solving.EPIGRAPH_MU_INIT`), and complementarity below
+        ``epigraph`` (a solve where an epigraph ``cot`` weighs): monotone μ from
+        :data:`solver.solving.EPIGRAPH_MU_INIT` of the strategy, but for a warm start
+        adaptive μ with that entry as its ceiling (see there), and complementarity below
         :data:`solver.solving.EPIGRAPH_COMPLEMENTARITY`.
 
         The variants share the problem's derivative Functions (built once, small) and are

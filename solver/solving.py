@@ -40,20 +40,21 @@ RETRY_STRATEGY = {"adaptive": "monotone", "warm": "monotone"}
 #: An epigraph ``cot`` that weighs adds two active inequalities per muscle and point, each
 #: slack's share of the objective tiny, so that the barrier holds each slack about μ / λ
 #: above its floors and the objective about μ per row above its optimum. Adaptive μ
-#: stalls at a large μ there, so each attempt runs monotone μ from a small value, by
-#: strategy (the polish's near the μ a converged attempt ends at), with the bound
+#: stalls at a large μ there, so each attempt but a warm start runs monotone μ from a
+#: small value, by strategy (the polish's near the μ a converged attempt ends at), with the bound
 #: multipliers of a cold start at μ over their slack, and converges only
 #: once complementarity is below :data:`EPIGRAPH_COMPLEMENTARITY`, or it stops far above
 #: its optimum (README, "Measured"; ``tests/test_epigraph.py``). A warm start's source
 #: ended with its complementarity below that, every slack as close to its floor: a first
 #: μ far above it pushes them all back, one at it leaves the active floors no room to
 #: change, so a warm start's lies between (README, "Measured": ``studies/epigraph_warm.py``).
-#: No first μ serves every start: the counts are chaotic in μ's start and the speed. From
-#: it a warm start runs IPOPT's adaptive rule, never above it (:meth:`BuiltProblem.solver`):
-#: a near start's μ then drops at once, where monotone μ solves one barrier problem after
-#: another; a ceiling above the first μ lets the rule raise μ for far starts, whose
-#: iterations it cuts, but then it stalls high on some of them, as a larger first μ does,
-#: and they run out of their budget (README, "Measured": ``studies/warm_paired.py``).
+#: No first μ serves every start: the counts are chaotic in μ's start and the speed. So a
+#: warm start runs IPOPT's adaptive rule (which sets μ itself, ignoring ``mu_init``) with
+#: the warm entry as its ceiling (:meth:`BuiltProblem.solver`): a near start's μ then
+#: drops at once, where monotone μ solves one barrier problem after another; a higher
+#: ceiling lets the rule raise μ for far starts, whose iterations it cuts, but then it
+#: stalls high on some of them, as a larger first μ does, and they run out of their
+#: budget (README, "Measured": ``studies/warm_paired.py``).
 EPIGRAPH_MU_INIT = {"adaptive": 1e-5, "warm": 1e-7, "monotone": 1e-6, "polish": 1e-9}
 EPIGRAPH_COMPLEMENTARITY = 1e-9
 

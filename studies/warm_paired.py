@@ -9,8 +9,10 @@ limit). Other trials (cold, warm-started from a reference solve or without multi
 or from a trial that is no candidate) are skipped and counted. Each start records the
 trial's own stored warm attempt beside the re-solves: at the project's default first μ
 (``solver.solving.EPIGRAPH_MU_INIT``), when it is among those given, the first attempt
-repeats it. Each first μ is an IPOPT option over the study's, so a variant's μ starts
-its polish too: the first attempts compare, not the totals (both are recorded).
+repeats it where the study ran under the same warm rule. Each first μ is an IPOPT option
+over the study's (under the adaptive warm rule, the ceiling of μ: adaptive μ sets its
+own start), so a variant's μ starts its polish too: the first attempts compare, not the
+totals (both are recorded).
 With ``--beside NAME=VALUE`` (repeatable) each start is solved again at each first μ
 with those IPOPT options over the study's too (say ``mu_strategy=monotone``, the warm
 start's barrier rule before adaptive μ), right after the same μ without them.

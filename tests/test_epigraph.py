@@ -167,15 +167,18 @@ def test_a_solve_stops_at_its_optimum_complementarity_and_all() -> None:
 def test_a_warm_start_under_new_weights_reaches_the_monotone_rules_optimum(
     problem: BuiltProblem, cot: GaitSolution
 ) -> None:
-    """A warm start with multipliers runs adaptive μ, never above its first μ (the
-    user's, where set; a user's ceiling and ``mu_strategy`` come over the rule), and from
+    """A warm start with multipliers runs adaptive μ under a ceiling of its configured
+    first μ (the user's, where set; a user's ceiling and ``mu_strategy`` come over the
+    rule), the other attempts monotone μ without one, and from
     the same start the monotone rule it replaced reaches the same optimum (each slack on
     its floors)."""
     warm = problem.solver_options("warm", epigraph=True)
     assert warm["ipopt.mu_strategy"] == "adaptive"
     assert warm["ipopt.mu_max"] == warm["ipopt.mu_init"] == EPIGRAPH_MU_INIT["warm"]
     assert "ipopt.mu_max" not in problem.solver_options("warm")
-    assert problem.solver_options("polish", epigraph=True)["ipopt.mu_strategy"] == "monotone"
+    for strategy in ("adaptive", "monotone", "polish"):
+        other = problem.solver_options(strategy, epigraph=True)
+        assert other["ipopt.mu_strategy"] == "monotone" and "ipopt.mu_max" not in other
     for options, ceiling in (((("mu_init", 3e-7),), 3e-7), ((("mu_max", 1e-6),), 1e-6)):
         user = get_problem(dataclasses.replace(problem.config, ipopt_options=options))
         assert user.solver_options("warm", epigraph=True)["ipopt.mu_max"] == ceiling

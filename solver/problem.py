@@ -289,7 +289,8 @@ class BuiltProblem:
     def solver(self, strategy: str, epigraph: bool = False) -> ca.Function:
         """IPOPT on this NLP with one of :data:`STRATEGIES`: ``adaptive`` (adaptive μ, a
         cold start), ``monotone`` (monotone μ, the retry after a failure), ``warm`` (keeps
-        the initial point and multipliers; adaptive μ from 1e-4; to ``polish_tolerance`` with
+        the initial point and multipliers; adaptive μ, which sets μ itself, so that the
+        1e-4 it is given as ``mu_init`` has no effect; to ``polish_tolerance`` with
         ``warm_to_polish``), ``polish`` (``warm`` to
         ``polish_tolerance`` within ``polish_iterations``, from a converged solution).
         ``epigraph`` (a solve where an epigraph ``cot`` weighs): monotone μ from

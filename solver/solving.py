@@ -47,7 +47,7 @@ RETRY_STRATEGY = {"adaptive": "monotone", "warm": "monotone"}
 #: its optimum (README, "Measured"; ``tests/test_epigraph.py``). A warm start's source
 #: ended with its complementarity below that, every slack as close to its floor: a first
 #: μ far above it pushes them all back, one at it leaves the active floors no room to
-#: change, so a warm start's lies between (README, "Measured": ``studies/epigraph_warm.py``).
+#: change, so a warm start's μ lies between (README, "Measured": ``studies/epigraph_warm.py``).
 #: No first μ serves every start: the counts are chaotic in μ's start and the speed. So a
 #: warm start runs IPOPT's adaptive rule (which sets μ itself, ignoring ``mu_init``) with
 #: the warm entry as its ceiling (:meth:`BuiltProblem.solver`): a near start's μ then

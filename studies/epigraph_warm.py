@@ -9,9 +9,10 @@ solves the study's reference walk cold, draws weight vectors log-uniformly from 
 box, and warm-starts each from the reference walk as a trial of the study would (its
 multipliers, the study's ``warm_iterations``, no retry) with each first μ given, and
 once without the multipliers (a cold start from that gait). A variant's μ (an IPOPT
-option over the defaults) starts each of its attempts, the polish of a converged start
-too: compare the variants by the starts that converge and the first attempt's
-iterations (``first_attempt_iterations``), not by their totals.
+option over the defaults) is the warm attempt's ceiling (its rule is adaptive μ, which
+sets μ itself) and starts the monotone polish of a converged start: compare the variants
+by the starts that converge and the first attempt's iterations
+(``first_attempt_iterations``), not by their totals.
 
     python studies/epigraph_warm.py --vectors 22 --mu 1e-5,1e-6,1e-7,1e-8,1e-9 \\
         --json studies/results/epigraph_warm.json

@@ -30,7 +30,8 @@ one, which a large enough δ̄ makes fail less often — at the cost of a step f
 Newton's.
 
 With ``--warm N``, the first N of ``benchmark_inner.py``'s ``cot``-led vectors (its seed
-and draws) are solved warm, with each first μ of ``--warm-mu``: from the ``cot`` walk
+and draws) are solved warm, with each first μ of ``--warm-mu`` (under the adaptive warm
+rule, its ceiling: adaptive μ sets μ itself): from the ``cot`` walk
 (solved and polished as a study's source is), a start far from their optima, and from
 the optimum of a neighbouring vector (each weight times exp(``--near-spread`` · N(0, 1)),
 solved warm from the ``cot`` walk), a start near them as a tuner's nearest trial is.
@@ -398,7 +399,8 @@ def main(argv: list[str] | None = None) -> int:
         "--warm-mu",
         type=mus,
         default=[EPIGRAPH_MU_INIT["warm"]],
-        help="comma-separated first μ of the warm solves",
+        help="comma-separated first μ of the warm solves (under the adaptive warm rule, "
+        "the ceiling of μ)",
     )
     parser.add_argument(
         "--near-spread",

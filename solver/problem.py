@@ -268,13 +268,13 @@ class BuiltProblem:
                 }
             )
             if strategy == "warm":
+                # Adaptive μ does not start from mu_init: the first μ (the user's, if
+                # set) is its ceiling instead; a user's own ceiling comes over it below.
                 opts["ipopt.mu_strategy"] = "adaptive"
+                opts["ipopt.mu_max"] = dict(self.config.ipopt_options).get(
+                    "mu_init", EPIGRAPH_MU_INIT[strategy]
+                )
         opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
-        # After the user's options: an epigraph warm start's adaptive μ stays at or
-        # below its configured first μ (the user's, if set; adaptive μ does not start
-        # from it), unless the user sets the ceiling itself.
-        if epigraph and strategy == "warm" and "mu_max" not in dict(self.config.ipopt_options):
-            opts["ipopt.mu_max"] = opts["ipopt.mu_init"]
         # After the user's options: a polish is defined by its own tolerance, and
         # takes no more iterations than an attempt may.
         if strategy == "polish":

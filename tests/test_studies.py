@@ -435,6 +435,7 @@ def test_warm_paired_refuses_a_missing_storage_and_a_bad_mu(tmp_path: Path) -> N
         (("--storage", missing, "--mu", "1e-7,0"), "--mu: comma-separated first μ > 0"),
         (("--storage", missing, "--mu", "1e-7,1e-7"), "--mu: comma-separated first μ > 0"),
         (("--storage", missing, "--beside", "mu_max"), "--beside wants NAME=VALUE"),
+        (("--storage", missing, "--beside", "mu_init=3e-7"), "--beside: each option once"),
     ):
         run = subprocess.run(
             [sys.executable, str(ROOT / "studies" / "warm_paired.py"), *args],

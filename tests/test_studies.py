@@ -42,6 +42,19 @@ def script(name: str, *args: str, timeout: float = 1500) -> subprocess.Completed
     return run
 
 
+def assert_refused(name: str, args: tuple[str, ...], message: str) -> None:
+    """The study script refuses ``args`` with argparse's exit code and a one-line
+    ``message``, no traceback."""
+    run = subprocess.run(
+        [sys.executable, str(ROOT / "studies" / name), *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert run.returncode == 2, run.stderr
+    assert message in run.stderr and "Traceback" not in run.stderr, run.stderr
+
+
 def trials_of(url: str, name: str) -> list[FrozenTrial]:
     study = optuna.load_study(study_name=name, storage=storage.open_storage(url, must_exist=True))
     return study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
@@ -437,12 +450,63 @@ def test_warm_paired_refuses_a_missing_storage_and_a_bad_mu(tmp_path: Path) -> N
         (("--storage", missing, "--beside", "mu_max"), "--beside wants NAME=VALUE"),
         (("--storage", missing, "--beside", "mu_init=3e-7"), "--beside: each option once"),
     ):
-        run = subprocess.run(
-            [sys.executable, str(ROOT / "studies" / "warm_paired.py"), *args],
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
-        assert run.returncode == 2, run.stderr
-        assert message in run.stderr and "Traceback" not in run.stderr, run.stderr
+        assert_refused("warm_paired.py", args, message)
     assert not (tmp_path / "typo.db").exists(), "no storage is created"
+
+
+def test_iteration_spread_summarises_the_perturbed_starts_beside_the_unperturbed() -> None:
+    sys.path.insert(0, str(ROOT / "studies"))
+    from iteration_spread import spread
+
+    def run(seed: int | None, iterations: int, objective: float, success: bool = True) -> Any:
+        return {
+            "seed": seed,
+            "iterations": iterations,
+            "wall_time_s": iterations / 20,
+            "objective": objective,
+            "success": success,
+        }
+
+    # Perturbed: 120, 150, 200, 400 iterations (the last not converged); unperturbed 184.
+    runs = [
+        run(None, 184, 1.77),
+        run(0, 200, 1.78),
+        run(1, 120, 1.76),
+        run(2, 400, 9.0, success=False),
+        run(3, 150, 1.77),
+    ]
+    row = spread(runs)
+    assert row["unperturbed_iterations"] == 184 and row["starts"] == 4
+    assert row["converged"] == 3 and row["within_target"] == 2  # 120 and 150 ≤ 150
+    assert row["median_iterations"] == 175.0
+    # Inclusive quartiles of 120, 150, 200, 400: 142.5 and 250.
+    assert row["quartile_iterations"] == [142.5, 250.0]
+    assert (row["min_iterations"], row["max_iterations"]) == (120, 400)
+    assert row["median_wall_time_s"] == 8.75
+    assert row["objective_range"] == [1.76, 1.78], "the failed start's objective is left out"
+
+
+def test_iteration_spread_perturbs_every_entry_by_its_own_seed_and_refuses_bad_input() -> None:
+    sys.path.insert(0, str(ROOT / "studies"))
+    from iteration_spread import perturbed
+
+    from solver.problem import Guess
+
+    guess = Guess(np.full((3, 4), 2.0), np.full((2, 4), -1.0), 0.5, 1.2)
+    same = perturbed(guess, 0.0, 7)
+    np.testing.assert_array_equal(same.states, guess.states)
+    a, b, again = perturbed(guess, 1e-6, 1), perturbed(guess, 1e-6, 2), perturbed(guess, 1e-6, 1)
+    np.testing.assert_array_equal(a.states, again.states)
+    assert not np.array_equal(a.states, b.states)
+    # Relative: each entry within a few ε of its own value, its sign kept.
+    assert np.all(np.abs(a.states / guess.states - 1.0) < 1e-5)
+    assert np.all(np.abs(a.controls / guess.controls - 1.0) < 1e-5)
+    assert (a.duration_s, a.speed_m_s) == (0.5, 1.2)
+    for args, message in (
+        (("--starts", "1"), "--starts: at least 2"),
+        (("--eps=-1e-6",), "--eps: a finite ε ≥ 0"),
+        (("--eps", "nan"), "--eps: a finite ε ≥ 0"),
+        (("--ipopt", "mumps_pivtol"), "--ipopt wants NAME=VALUE"),
+        (("--speed", "0"), "speed"),
+    ):
+        assert_refused("iteration_spread.py", args, message)

@@ -68,6 +68,7 @@ from solver.solving import (
     EPIGRAPH_MU_INIT,
     EPIGRAPH_STALL_ITERATIONS,
     INTERRUPTED_STATUS,
+    RETRY_STRATEGY,
     STRATEGIES,
     NonFiniteSolutionError,
     epigraph_weighs,
@@ -275,7 +276,7 @@ class BuiltProblem:
                 opts["ipopt.mu_max"] = dict(self.config.ipopt_options).get(
                     "mu_init", EPIGRAPH_MU_INIT[strategy]
                 )
-            if strategy == "adaptive" and self.config.retry:
+            if strategy in RETRY_STRATEGY and self.config.retry:
                 opts["ipopt.max_iter"] = min(self.config.max_iterations, EPIGRAPH_STALL_ITERATIONS)
         opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
         # After the user's options: a polish is defined by its own tolerance, and
@@ -299,8 +300,9 @@ class BuiltProblem:
         ``epigraph`` (a solve where an epigraph ``cot`` weighs): monotone μ from
         :data:`solver.solving.EPIGRAPH_MU_INIT` of the strategy, but for a warm start
         adaptive μ with that entry as its ceiling (see there), and complementarity below
-        :data:`solver.solving.EPIGRAPH_COMPLEMENTARITY`; a cold start that has a retry
-        (``retry``) stops after at most :data:`solver.solving.EPIGRAPH_STALL_ITERATIONS`.
+        :data:`solver.solving.EPIGRAPH_COMPLEMENTARITY`; a first attempt (cold or warm)
+        that has a retry (``retry``) stops after at most
+        :data:`solver.solving.EPIGRAPH_STALL_ITERATIONS`.
 
         The variants share the problem's derivative Functions (built once, small) and are
         kept by strategy, ``epigraph``, ``retry`` and :data:`IPOPT_FIELDS` for every

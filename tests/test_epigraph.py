@@ -204,7 +204,7 @@ def test_a_warm_start_under_new_weights_reaches_the_monotone_rules_optimum(
 def test_a_cold_attempt_that_stalls_leaves_the_budget_to_its_retry(
     problem: BuiltProblem, cot: GaitSolution, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Where an epigraph ``cot`` weighs and a retry follows, the cold attempt stops at
+    """Where an epigraph ``cot`` weighs and a retry follows, the first attempt stops at
     :data:`solver.solving.EPIGRAPH_STALL_ITERATIONS` (at most the budget; a user's
     ``max_iter`` comes over it); without a retry, or without ``cot``, it has the whole
     budget. An attempt stopped there hands the same start to the retry: it takes the
@@ -212,12 +212,14 @@ def test_a_cold_attempt_that_stalls_leaves_the_budget_to_its_retry(
     from the retry's μ)."""
     budget = problem.config.max_iterations
     assert budget > EPIGRAPH_STALL_ITERATIONS
-    assert problem.solver_options("adaptive", epigraph=True)["ipopt.max_iter"] == (
-        EPIGRAPH_STALL_ITERATIONS
-    )
-    for strategy in ("monotone", "warm"):
-        assert problem.solver_options(strategy, epigraph=True)["ipopt.max_iter"] == budget
-    assert problem.solver_options("adaptive")["ipopt.max_iter"] == budget
+    for strategy in ("adaptive", "warm"):
+        options = problem.solver_options(strategy, epigraph=True)
+        assert options["ipopt.max_iter"] == EPIGRAPH_STALL_ITERATIONS
+        assert problem.solver_options(strategy)["ipopt.max_iter"] == budget
+    # The retry and the polish keep theirs.
+    assert problem.solver_options("monotone", epigraph=True)["ipopt.max_iter"] == budget
+    polish = problem.solver_options("polish", epigraph=True)["ipopt.max_iter"]
+    assert polish == min(problem.config.polish_iterations, budget)
     for change, expected in (
         ({"retry": False}, budget),
         ({"max_iterations": 400}, 400),

@@ -57,9 +57,7 @@ class ProblemConfig:
         solves to ``tolerance`` and is polished as a cold start is.
     constraint_tolerance : IPOPT ``constr_viol_tol``, the largest (scaled) constraint
         violation of a solution; smaller ones are not reported as a failure's cause.
-    max_iterations : IPOPT ``max_iter`` (per attempt; a first attempt where an epigraph
-        ``cot`` weighs at most :data:`solver.solving.EPIGRAPH_STALL_ITERATIONS` where the
-        retry follows).
+    max_iterations : IPOPT ``max_iter`` (per attempt).
     max_wall_time_s : IPOPT ``max_wall_time`` [s] (per attempt), ``None`` for no limit.
     retry : retry a failed solve once with the other strategy (``RETRY_STRATEGY``).
     ipopt_options : further IPOPT options as (name, value) pairs (names without the

@@ -66,9 +66,7 @@ from solver.pointwise import PointKernel, point_kernel
 from solver.solving import (
     EPIGRAPH_COMPLEMENTARITY,
     EPIGRAPH_MU_INIT,
-    EPIGRAPH_STALL_ITERATIONS,
     INTERRUPTED_STATUS,
-    RETRY_STRATEGY,
     STRATEGIES,
     NonFiniteSolutionError,
     epigraph_weighs,
@@ -276,8 +274,6 @@ class BuiltProblem:
                 opts["ipopt.mu_max"] = dict(self.config.ipopt_options).get(
                     "mu_init", EPIGRAPH_MU_INIT[strategy]
                 )
-            if strategy in RETRY_STRATEGY and self.config.retry:
-                opts["ipopt.max_iter"] = min(self.config.max_iterations, EPIGRAPH_STALL_ITERATIONS)
         opts.update({f"ipopt.{k}": v for k, v in self.config.ipopt_options})
         # After the user's options: a polish is defined by its own tolerance, and
         # takes no more iterations than an attempt may.
@@ -300,20 +296,13 @@ class BuiltProblem:
         ``epigraph`` (a solve where an epigraph ``cot`` weighs): monotone μ from
         :data:`solver.solving.EPIGRAPH_MU_INIT` of the strategy, but for a warm start
         adaptive μ with that entry as its ceiling (see there), and complementarity below
-        :data:`solver.solving.EPIGRAPH_COMPLEMENTARITY`; a first attempt (cold or warm)
-        that has a retry (``retry``) stops after at most
-        :data:`solver.solving.EPIGRAPH_STALL_ITERATIONS`.
+        :data:`solver.solving.EPIGRAPH_COMPLEMENTARITY`.
 
         The variants share the problem's derivative Functions (built once, small) and are
-        kept by strategy, ``epigraph``, ``retry`` and :data:`IPOPT_FIELDS` for every
-        configuration of this NLP (the :data:`SOLVER_VARIANTS_KEPT` most recently used).
+        kept by strategy, ``epigraph`` and :data:`IPOPT_FIELDS` for every configuration of
+        this NLP (the :data:`SOLVER_VARIANTS_KEPT` most recently used).
         """
-        key = (
-            strategy,
-            epigraph,
-            self.config.retry,
-            *(getattr(self.config, k) for k in IPOPT_FIELDS),
-        )
+        key = (strategy, epigraph, *(getattr(self.config, k) for k in IPOPT_FIELDS))
         found = self._solvers.pop(key, None)
         if found is None:
             opts = self.solver_options(strategy, epigraph)

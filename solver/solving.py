@@ -57,11 +57,6 @@ RETRY_STRATEGY = {"adaptive": "monotone", "warm": "monotone"}
 #: budget (README, "Measured": ``studies/warm_paired.py``).
 EPIGRAPH_MU_INIT = {"adaptive": 1e-5, "warm": 1e-7, "monotone": 1e-6, "polish": 1e-9}
 EPIGRAPH_COMPLEMENTARITY = 1e-9
-#: A first attempt (cold or warm) where an epigraph ``cot`` weighs either converges
-#: within a few hundred iterations or stalls, now and then, until its budget runs out
-#: (README, "Measured": ``studies/benchmark_inner.py``). So where a retry follows, the
-#: first attempt stops here, at most, and leaves the retry the budget.
-EPIGRAPH_STALL_ITERATIONS = 1000
 
 
 class NonFiniteSolutionError(ArithmeticError):

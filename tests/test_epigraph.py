@@ -25,7 +25,6 @@ from solver.problem import (
 from solver.solution import GaitSolution
 from solver.solving import (
     EPIGRAPH_MU_INIT,
-    EPIGRAPH_STALL_ITERATIONS,
     epigraph_constraints,
     epigraph_floor,
     evaluate_points,
@@ -199,59 +198,6 @@ def test_a_warm_start_under_new_weights_reaches_the_monotone_rules_optimum(
     rows = problem.layout.epigraph_rows
     _, _, x, u = problem.unpack(adaptive.variables, SPEED)
     assert np.abs(u[rows] - epigraph_floor(problem, x, u)).max() < 0.02  # W
-
-
-def test_a_cold_attempt_that_stalls_leaves_the_budget_to_its_retry(
-    problem: BuiltProblem, cot: GaitSolution, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """Where an epigraph ``cot`` weighs and a retry follows, the first attempt stops at
-    :data:`solver.solving.EPIGRAPH_STALL_ITERATIONS` (at most the budget; a user's
-    ``max_iter`` comes over it); without a retry, or without ``cot``, it has the whole
-    budget. An attempt stopped there hands the same start to the retry: it takes the
-    iterations, and reaches the optimum, of a first attempt run as the retry is (monotone
-    from the retry's μ)."""
-    budget = problem.config.max_iterations
-    assert budget > EPIGRAPH_STALL_ITERATIONS
-    for strategy in ("adaptive", "warm"):
-        options = problem.solver_options(strategy, epigraph=True)
-        assert options["ipopt.max_iter"] == EPIGRAPH_STALL_ITERATIONS
-        assert problem.solver_options(strategy)["ipopt.max_iter"] == budget
-    # The retry and the polish keep theirs.
-    assert problem.solver_options("monotone", epigraph=True)["ipopt.max_iter"] == budget
-    polish = problem.solver_options("polish", epigraph=True)["ipopt.max_iter"]
-    assert polish == min(problem.config.polish_iterations, budget)
-    for change, expected in (
-        ({"retry": False}, budget),
-        ({"max_iterations": 400}, 400),
-        ({"ipopt_options": (("max_iter", 1500),)}, 1500),
-    ):
-        other = get_problem(dataclasses.replace(problem.config, **change))
-        assert other.solver_options("adaptive", epigraph=True)["ipopt.max_iter"] == expected
-    # A stop the unstopped solve would not reach: the retry takes it from the same start.
-    assert cot.success and cot.attempts[0].iterations > 30, cot.diagnosis()
-    monkeypatch.setattr("solver.problem.EPIGRAPH_STALL_ITERATIONS", 30)
-    # Another budget, so that the solver is built again under the patched stop.
-    stopped_early = get_problem(dataclasses.replace(problem.config, max_iterations=1999))
-    s = solve(stopped_early, {"cot": 1.0}, guesses.from_reference(problem, SPEED), SPEED)
-    assert s.success, s.diagnosis()
-    first, retry = s.attempts[:2]
-    assert (first.strategy, first.status, first.iterations) == (
-        "adaptive",
-        "Maximum_Iterations_Exceeded",
-        30,
-    )
-    assert retry.strategy == "monotone" and retry.status == "Solve_Succeeded"
-    as_retry = get_problem(
-        dataclasses.replace(
-            problem.config,
-            retry=False,  # and so not stopped early
-            ipopt_options=(("mu_init", EPIGRAPH_MU_INIT["monotone"]),),
-        )
-    )
-    r = solve(as_retry, {"cot": 1.0}, guesses.from_reference(problem, SPEED), SPEED)
-    assert r.success and r.attempts[0].strategy == "adaptive", r.diagnosis()
-    assert r.attempts[0].iterations == retry.iterations
-    assert s.objective == pytest.approx(r.objective, rel=1e-9)
 
 
 def test_a_solve_without_cot_warm_from_one_with_it_drops_the_slacks_multipliers(

@@ -112,9 +112,7 @@ class Budget(BaseModel):
     iterations : IPOPT iterations of a cold solve from the reference walk (and again of
         its retry; an epigraph ``cot``'s smoothed fallback is one), and of a start from a
         previous solve's gait without usable multipliers (not retried: the solve from
-        the reference walk follows). Where an epigraph ``cot`` weighs, the first attempt
-        of a retried solve stops at ``solver.solving.EPIGRAPH_STALL_ITERATIONS`` if
-        that is fewer.
+        the reference walk follows).
     wall_time_s : wall time of the whole trial [s], warm and cold solves together (each
         IPOPT run gets what is left); ``None`` for no limit.
     warm_iterations : iterations of a warm start (one with its source's multipliers:

@@ -113,6 +113,14 @@ def cot_led_weights(rng: np.random.Generator, scale: dict[str, float]) -> dict[s
     return {k: float(v / scale[k]) for k, v in normalised.items()}
 
 
+def cot_led_draws(cot_walk: dict[str, float], n: int, seed: int = 0) -> list[dict[str, float]]:
+    """The benchmark's first ``n`` cot-led vectors (:func:`cot_led_weights`), normalised by
+    the ``cot`` walk's criteria, from ``seed``'s own stream (the random set's does not
+    move them)."""
+    rng = np.random.default_rng([seed, 1])
+    return [cot_led_weights(rng, cot_walk) for _ in range(n)]
+
+
 def ipopt_options(
     pairs: list[str], flag: str = "--ipopt"
 ) -> tuple[tuple[str, str | float | int], ...]:
@@ -452,9 +460,8 @@ def main(argv: list[str] | None = None) -> int:
     solved("table 3 / cot_walk", "cold", problem, table3, default, speed, target, runs)
     if beside:
         solved("table 3 / cot_walk", "cold*", other, table3, default, speed, target, runs)
-    led_rng = np.random.default_rng([args.seed, 1])
-    for i in range(args.cot_led):
-        cold_and_warm(f"cot-led {i:2d}", cot_led_weights(led_rng, cot_walk))
+    for i, w in enumerate(cot_led_draws(cot_walk, args.cot_led, args.seed)):
+        cold_and_warm(f"cot-led {i:2d}", w)
 
     led = [r for r in runs if r.label.startswith("cot-led")]
     rnd = [r for r in runs if r.label.startswith("random")]

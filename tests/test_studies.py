@@ -52,7 +52,8 @@ def assert_refused(name: str, args: tuple[str, ...], message: str) -> None:
         timeout=120,
     )
     assert run.returncode == 2, run.stderr
-    assert message in run.stderr and "Traceback" not in run.stderr, run.stderr
+    assert "Traceback" not in run.stderr, run.stderr
+    assert message in run.stderr.strip().splitlines()[-1], run.stderr
 
 
 def trials_of(url: str, name: str) -> list[FrozenTrial]:
@@ -467,23 +468,26 @@ def test_iteration_spread_summarises_the_perturbed_starts_beside_the_unperturbed
             "success": success,
         }
 
-    # Perturbed: 120, 150, 200, 400 iterations (the last not converged); unperturbed 184.
+    # Perturbed: 90, 120, 150, 200, 400 iterations (90 and 400 not converged);
+    # unperturbed 184.
     runs = [
         run(None, 184, 1.77),
         run(0, 200, 1.78),
         run(1, 120, 1.76),
         run(2, 400, 9.0, success=False),
         run(3, 150, 1.77),
+        run(4, 90, 5.0, success=False),
     ]
     row = spread(runs)
-    assert row["unperturbed_iterations"] == 184 and row["starts"] == 4
-    assert row["converged"] == 3 and row["within_target"] == 2  # 120 and 150 ≤ 150
-    assert row["median_iterations"] == 175.0
-    # Inclusive quartiles of 120, 150, 200, 400: 142.5 and 250.
-    assert row["quartile_iterations"] == [142.5, 250.0]
-    assert (row["min_iterations"], row["max_iterations"]) == (120, 400)
-    assert row["median_wall_time_s"] == 8.75
-    assert row["objective_range"] == [1.76, 1.78], "the failed start's objective is left out"
+    assert row["unperturbed_iterations"] == 184 and row["starts"] == 5
+    # 120 and 150 converged within 150; 90 did not converge.
+    assert row["converged"] == 3 and row["within_target"] == 2
+    assert row["median_iterations"] == 150
+    # Inclusive quartiles of 90, 120, 150, 200, 400: 120 and 200.
+    assert row["quartile_iterations"] == [120.0, 200.0]
+    assert (row["min_iterations"], row["max_iterations"]) == (90, 400)
+    assert row["median_wall_time_s"] == 7.5
+    assert row["objective_range"] == [1.76, 1.78], "the failed starts' objectives are left out"
 
 
 def test_iteration_spread_perturbs_every_entry_by_its_own_seed_and_refuses_bad_input() -> None:
@@ -495,9 +499,11 @@ def test_iteration_spread_perturbs_every_entry_by_its_own_seed_and_refuses_bad_i
     guess = Guess(np.full((3, 4), 2.0), np.full((2, 4), -1.0), 0.5, 1.2)
     same = perturbed(guess, 0.0, 7)
     np.testing.assert_array_equal(same.states, guess.states)
+    np.testing.assert_array_equal(same.controls, guess.controls)
     a, b, again = perturbed(guess, 1e-6, 1), perturbed(guess, 1e-6, 2), perturbed(guess, 1e-6, 1)
     np.testing.assert_array_equal(a.states, again.states)
     assert not np.array_equal(a.states, b.states)
+    assert np.all(a.states != guess.states) and np.all(a.controls != guess.controls)
     # Relative: each entry within a few ε of its own value, its sign kept.
     assert np.all(np.abs(a.states / guess.states - 1.0) < 1e-5)
     assert np.all(np.abs(a.controls / guess.controls - 1.0) < 1e-5)
@@ -506,7 +512,14 @@ def test_iteration_spread_perturbs_every_entry_by_its_own_seed_and_refuses_bad_i
         (("--starts", "1"), "--starts: at least 2"),
         (("--eps=-1e-6",), "--eps: a finite ε ≥ 0"),
         (("--eps", "nan"), "--eps: a finite ε ≥ 0"),
+        (("--eps", "inf"), "--eps: a finite ε ≥ 0"),
+        (("--mesh", "1"), "--mesh: at least 2"),
+        (("--cot-led", "3", "--cot-led", "3"), "--cot-led: vector numbers ≥ 0, each once"),
+        (("--cot-led=-1",), "--cot-led: vector numbers ≥ 0, each once"),
         (("--ipopt", "mumps_pivtol"), "--ipopt wants NAME=VALUE"),
-        (("--speed", "0"), "speed"),
+        (("--ipopt", "tol=1e-6", "--ipopt", "tol=1e-7"), "--ipopt: each option once"),
+        (("--speed", "0"), "--speed: "),
+        (("--json", str(ROOT / "studies")), "--json: "),
+        (("--mesh", "4", "--ipopt", "no_such_option=1"), "--ipopt: "),
     ):
         assert_refused("iteration_spread.py", args, message)

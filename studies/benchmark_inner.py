@@ -129,7 +129,7 @@ def ipopt_options(
     Raises
     ------
     ValueError
-        For a string without ``=`` or with an empty name.
+        For a string without ``=``, with an empty name, or a name given twice.
     """
     options: list[tuple[str, str | float | int]] = []
     for pair in pairs:
@@ -143,8 +143,20 @@ def ipopt_options(
                 break
             except ValueError:
                 continue
+        if any(known == name.strip() for known, _ in options):
+            raise ValueError(f"{flag}: each option once, {name.strip()!r} given twice")
         options.append((name.strip(), number))
     return tuple(options)
+
+
+def refuse_bad_options(parser: argparse.ArgumentParser, built: BuiltProblem, flag: str) -> None:
+    """Build ``built``'s cold solver, where CasADi checks the options' names and IPOPT
+    their values, before any solve: a refusal is ``parser``'s one-line error naming
+    ``flag``."""
+    try:
+        built.solver("adaptive")
+    except ValueError as exc:
+        parser.error(f"{flag}: {exc}")
 
 
 def peak_rss_mib() -> float:
@@ -412,12 +424,8 @@ def main(argv: list[str] | None = None) -> int:
         )
     if beside:
         other = get_problem(dataclasses.replace(problem.config, ipopt_options=ipopt + beside))
-    # CasADi checks the options' names when it builds a solver: before any solve.
     for built, flag in ((problem, "--ipopt"), (other, "--beside")):
-        try:
-            built.solver("adaptive")
-        except ValueError as exc:
-            parser.error(f"{flag}: {exc}")
+        refuse_bad_options(parser, built, flag)
 
     print(
         f"built {args.mesh} intervals ({args.scheme}) in {time.perf_counter() - t0:.1f} s; "

@@ -30,7 +30,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from benchmark_inner import add_metabolic_argument, cot_led_draws, ipopt_options
+from benchmark_inner import (
+    add_metabolic_argument,
+    cot_led_draws,
+    ipopt_options,
+    refuse_bad_options,
+)
 from provenance import git_commit, header, write_summary
 from records import table3_weights
 
@@ -125,20 +130,13 @@ def main(argv: list[str] | None = None) -> int:
         ipopt = ipopt_options(args.ipopt)
     except ValueError as exc:
         parser.error(str(exc))
-    if len({name for name, _ in ipopt}) < len(ipopt):
-        parser.error("--ipopt: each option once")
     if args.json and (Path(args.json).is_dir() or not Path(args.json).parent.is_dir()):
         parser.error(f"--json: {args.json} is a folder or its folder does not exist")
     commit = git_commit()
     problem = get_problem(
         ProblemConfig(intervals=args.mesh, metabolic_model=args.metabolic, ipopt_options=ipopt)
     )
-    # CasADi checks the options' names, and IPOPT their values, when a solver is built:
-    # before any solve.
-    try:
-        problem.solver("adaptive")
-    except ValueError as exc:
-        parser.error(f"--ipopt: {exc}")
+    refuse_bad_options(parser, problem, "--ipopt")
     target = targets(problem, load_normative())
     reference = guesses.from_reference(problem, speed)
     seeds: list[int | None] = [None, *range(args.starts)]

@@ -155,9 +155,8 @@ def main(argv: list[str] | None = None) -> int:
         beside = ipopt_options(args.beside, "--beside")
     except ValueError as exc:
         parser.error(str(exc))
-    names = [name for name, _ in beside]
-    if "mu_init" in names or len(set(names)) < len(names):
-        parser.error(f"--beside: each option once, and the first μ through --mu: {names}")
+    if any(name == "mu_init" for name, _ in beside):
+        parser.error("--beside: each option once, and the first μ through --mu, not mu_init")
     commit = git_commit()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:

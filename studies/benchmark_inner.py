@@ -333,12 +333,35 @@ def add_metabolic_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def smoothing_weight(text: str) -> float:
+    """``--acceleration-smoothing``'s value, refused as ``ProblemConfig`` refuses it."""
+    try:
+        value = float(text)
+        ProblemConfig(acceleration_smoothing=value)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return value
+
+
+def add_smoothing_argument(parser: argparse.ArgumentParser) -> None:
+    """``--acceleration-smoothing W``: ``ProblemConfig.acceleration_smoothing``."""
+    parser.add_argument(
+        "--acceleration-smoothing",
+        type=smoothing_weight,
+        default=ProblemConfig().acceleration_smoothing,
+        metavar="W",
+        help="weight of the accelerations' changes from point to point in the "
+        "regularisation (ProblemConfig.acceleration_smoothing; default %(default)s)",
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--mesh", type=int, default=50)
     parser.add_argument("--scheme", default="trapezoidal")
+    add_smoothing_argument(parser)
     parser.add_argument("--vectors", type=int, default=20)
     parser.add_argument("--cot-led", type=int, default=10, help="cot-led weight vectors")
     parser.add_argument("--seed", type=int, default=0)
@@ -411,6 +434,7 @@ def main(argv: list[str] | None = None) -> int:
             intervals=args.mesh,
             scheme=args.scheme,
             metabolic_model=args.metabolic,
+            acceleration_smoothing=args.acceleration_smoothing,
             ipopt_options=ipopt,
             warm_to_polish=args.warm_to_polish,
         )
@@ -479,6 +503,7 @@ def main(argv: list[str] | None = None) -> int:
         "speed_m_s": speed,
         "scheme": args.scheme,
         "metabolic_model": args.metabolic,
+        "acceleration_smoothing": args.acceleration_smoothing,
         "ipopt_options": dict(ipopt),
         "beside_options": dict(beside),
         # The project's default, under the options above.

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from benchmark_inner import (
     add_metabolic_argument,
+    add_smoothing_argument,
     cot_led_draws,
     ipopt_options,
     refuse_bad_options,
@@ -112,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--json", default=None, help="write the runs and the spread here")
     add_metabolic_argument(parser)
+    add_smoothing_argument(parser)
     parser.set_defaults(metabolic="bhargava2004_epigraph")
     args = parser.parse_args(argv)
     if args.starts < 2:
@@ -134,7 +136,12 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--json: {args.json} is a folder or its folder does not exist")
     commit = git_commit()
     problem = get_problem(
-        ProblemConfig(intervals=args.mesh, metabolic_model=args.metabolic, ipopt_options=ipopt)
+        ProblemConfig(
+            intervals=args.mesh,
+            metabolic_model=args.metabolic,
+            acceleration_smoothing=args.acceleration_smoothing,
+            ipopt_options=ipopt,
+        )
     )
     refuse_bad_options(parser, problem, "--ipopt")
     target = targets(problem, load_normative())
@@ -179,6 +186,7 @@ def main(argv: list[str] | None = None) -> int:
         "mesh": args.mesh,
         "speed_m_s": speed,
         "metabolic_model": args.metabolic,
+        "acceleration_smoothing": args.acceleration_smoothing,
         "eps": args.eps,
         "ipopt_options": dict(ipopt),
         "target_iterations": TARGET_ITERATIONS,

@@ -521,5 +521,12 @@ def test_iteration_spread_perturbs_every_entry_by_its_own_seed_and_refuses_bad_i
         (("--speed", "0"), "--speed: "),
         (("--json", str(ROOT / "studies")), "--json: "),
         (("--mesh", "4", "--ipopt", "no_such_option=1"), "--ipopt: "),
+        (("--acceleration-smoothing=-1",), "acceleration_smoothing must be finite and ≥ 0"),
+        (("--acceleration-smoothing", "x"), "--acceleration-smoothing: could not convert"),
     ):
         assert_refused("iteration_spread.py", args, message)
+    assert_refused(
+        "benchmark_inner.py",
+        ("--acceleration-smoothing", "nan"),
+        "acceleration_smoothing must be finite and ≥ 0",
+    )

@@ -530,3 +530,30 @@ def test_iteration_spread_perturbs_every_entry_by_its_own_seed_and_refuses_bad_i
         ("--acceleration-smoothing", "nan"),
         "acceleration_smoothing must be finite and ≥ 0",
     )
+
+
+def test_ringing_index_by_hand_and_acceleration_chatter_refuses_bad_input() -> None:
+    sys.path.insert(0, str(ROOT / "studies"))
+    from acceleration_chatter import accelerations, ringing_index
+
+    assert ringing_index(np.array([3.0, -3.0] * 10)) == pytest.approx(1.0)
+    assert ringing_index(np.linspace(-2.0, 5.0, 17)) == pytest.approx(0.0, abs=1e-12)
+    assert ringing_index(np.full(9, 4.0)) == 0.0
+    # A sine of ω sampled every h over whole periods: about h ω / 2 (mean |sin| = mean
+    # |cos|; exactly sin(h ω / 2) for the means over all the points, within the ends).
+    h, omega = 0.01, 2 * np.pi
+    assert ringing_index(np.sin(omega * np.arange(0.0, 3.0, h))) == pytest.approx(
+        h * omega / 2, rel=2e-2
+    )
+    controls = np.arange(12.0).reshape(3, 4)
+    rows = accelerations(controls, ("e:soleus_r", "qddot:hip", "qddot:knee"))
+    assert list(rows) == ["hip", "knee"]
+    np.testing.assert_array_equal(rows["knee"], controls[2])
+    for args, message in (
+        (("--smoothing=-1",), "acceleration_smoothing must be finite and ≥ 0"),
+        (("--smoothing", "1", "--smoothing", "1"), "--smoothing: each weight once"),
+        (("--mesh", "1"), "--mesh: at least 2"),
+        (("--speed", "0"), "--speed: "),
+        (("--json", str(ROOT / "studies")), "--json: "),
+    ):
+        assert_refused("acceleration_chatter.py", args, message)

@@ -22,11 +22,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from benchmark_inner import add_metabolic_argument, smoothing_weight
+from benchmark_inner import add_metabolic_argument, checked_common, smoothing_weight
 from provenance import git_commit, header, write_summary
 
 from solver import guess as guesses
-from solver.bounds import check_speed
 from solver.criteria import validate_weights
 from solver.problem import ProblemConfig, get_problem, solve
 from tuner.inner import targets
@@ -70,14 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     weights = args.smoothing or [0.0, 1.0]
     if len(set(weights)) < len(weights):
         parser.error(f"--smoothing: each weight once, got {weights}")
-    if args.mesh < 2:
-        parser.error(f"--mesh: at least 2 intervals, got {args.mesh}")
-    try:
-        speed = check_speed(args.speed)
-    except ValueError as exc:
-        parser.error(f"--speed: {exc}")
-    if args.json and (Path(args.json).is_dir() or not Path(args.json).parent.is_dir()):
-        parser.error(f"--json: {args.json} is a folder or its folder does not exist")
+    speed = checked_common(parser, args)
     commit = git_commit()
     normative = load_normative()
     rows: list[dict[str, Any]] = []

@@ -333,6 +333,20 @@ def add_metabolic_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def checked_common(parser: argparse.ArgumentParser, args: argparse.Namespace) -> float:
+    """Refuse a ``--mesh`` under 2 intervals, a ``--speed`` the solver refuses and a
+    ``--json`` that is a folder or in a missing one, with one line and argparse's exit
+    code, before any solve; return the speed [m/s]."""
+    if args.mesh < 2:
+        parser.error(f"--mesh: at least 2 intervals, got {args.mesh}")
+    if args.json and (Path(args.json).is_dir() or not Path(args.json).parent.is_dir()):
+        parser.error(f"--json: {args.json} is a folder or its folder does not exist")
+    try:
+        return check_speed(args.speed)
+    except ValueError as exc:
+        parser.error(f"--speed: {exc}")
+
+
 def smoothing_weight(text: str) -> float:
     """``--acceleration-smoothing``'s value, refused as ``ProblemConfig`` refuses it."""
     try:

@@ -44,12 +44,6 @@ class ProblemConfig:
     scheme : ``trapezoidal`` or ``hermite_simpson``.
     speed_mode : ``imposed`` (speed is a parameter) or ``free`` (a variable).
     metabolic_model : key of :data:`solver.metabolics.METABOLIC_MODELS` for ``cot``.
-    acceleration_smoothing : weight of the squared changes of the joint accelerations
-        between consecutive points, Σ (Δq̈ / 100 s⁻²)², beside the excitations' own
-        (weight 1) in the fixed regularisation (:data:`solver.criteria.REGULARISATION_WEIGHT`);
-        0 (the default) for none. The trapezoidal scheme constrains only the sum of two
-        neighbouring points' q̈, so the accelerations can alternate from point to point;
-        where ``cot`` leads, the optimum uses that to lower its cost (README, "Measured").
     model_path : model file, ``None`` for the built-in one.
     tolerance : IPOPT ``tol`` of a solve's attempts.
     polish_tolerance : a solve that converged is solved again warm from its solution to
@@ -75,7 +69,6 @@ class ProblemConfig:
     mesh_nodes: tuple[float, ...] | None = None
     speed_mode: str = "imposed"
     metabolic_model: str = "bhargava2004"
-    acceleration_smoothing: float = 0.0
     model_path: str | None = None
     tolerance: float = OPTIMALITY_TOLERANCE
     polish_tolerance: float | None = POLISH_TOLERANCE
@@ -94,16 +87,6 @@ class ProblemConfig:
         Transcription(self.scheme, self.intervals, self.mesh_nodes)
         if self.speed_mode not in SPEED_MODES:
             raise ValueError(f"speed mode must be one of {SPEED_MODES}, got {self.speed_mode!r}")
-        if not (
-            isinstance(self.acceleration_smoothing, (int, float))
-            and not isinstance(self.acceleration_smoothing, bool)
-            and math.isfinite(self.acceleration_smoothing)
-            and self.acceleration_smoothing >= 0
-        ):
-            raise ValueError(
-                "acceleration_smoothing must be finite and ≥ 0, "
-                f"got {self.acceleration_smoothing!r}"
-            )
         if not (self.tolerance > 0 and self.constraint_tolerance > 0 and self.max_iterations > 0):
             raise ValueError("tolerance, constraint_tolerance and max_iterations must be positive")
         if not (self.polish_tolerance is None or self.polish_tolerance > 0) or not (
@@ -133,7 +116,6 @@ NLP_FIELDS = (
     "mesh_nodes",
     "speed_mode",
     "metabolic_model",
-    "acceleration_smoothing",
     "model_path",
 )
 #: The fields of :class:`ProblemConfig` that are IPOPT's options: the key of a solver

@@ -53,15 +53,11 @@ import numpy as np
 ACTUATOR_EFFICIENCY = 0.25
 
 #: Weight of the fixed regularisation: mean over the cycle of Σ e² + Σ (q̈ / 100 s⁻²)² +
-#: Σ (τ_act / τ_max)², plus Σ over mesh intervals of the squared excitation changes (and
-#: of the accelerations', ``ProblemConfig.acceleration_smoothing``), relative to the
-#: scaled objective (Σ wᵢJᵢ / Σ wᵢsᵢ ≈ 1, see :data:`TYPICAL`). It keeps redundant
-#: muscles and the torque actuator determinate when the weighted criteria ignore them; it
-#: is reported in the objective's units.
+#: Σ (τ_act / τ_max)², plus Σ over mesh intervals of the squared excitation changes,
+#: relative to the scaled objective (Σ wᵢJᵢ / Σ wᵢsᵢ ≈ 1, see
+#: :data:`TYPICAL`). It keeps redundant muscles and the torque actuator determinate when
+#: the weighted criteria ignore them; it is reported in the objective's units.
 REGULARISATION_WEIGHT = 1e-3
-#: The joint accelerations' scale in the regularisation [rad/s² or m/s²]: q̈ enters as
-#: q̈ / 100 s⁻².
-ACCELERATION_SCALE_S2 = 100.0
 
 #: What a criterion's integral is divided by: the distance travelled, the half cycle's
 #: duration, or nothing.

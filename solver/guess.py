@@ -26,7 +26,7 @@ import numpy as np
 from solver import muscles, paths, skeleton
 from solver.bounds import TENDON_FORCE_BOUNDS
 from solver.criteria import CRITERIA, typical_size, validate_weights
-from solver.problem import NLP_FIELDS, BuiltProblem, Guess, ProblemConfig, config_dict
+from solver.problem import NLP_FIELDS, BuiltProblem, Guess, config_dict
 from solver.sides import mirror_name, side_of
 from solver.solution import GaitSolution
 from solver.solving import epigraph_floor, without_epigraph_multipliers
@@ -340,10 +340,8 @@ def _same_model(problem: BuiltProblem, solution: GaitSolution) -> bool:
 def _same_problem(problem: BuiltProblem, solution: GaitSolution) -> bool:
     """The same NLP (variables, constraints): IPOPT's settings may differ."""
     mine = config_dict(problem.config)
-    # A field a solution's file predates has the value it then had: the default's.
-    default = config_dict(ProblemConfig())
     return (
-        all(solution.config.get(k, default[k]) == mine[k] for k in NLP_FIELDS)
+        all(solution.config.get(k) == mine[k] for k in NLP_FIELDS)
         and solution.variables.size == problem.lbx.size
     )
 

@@ -136,7 +136,7 @@ def point_kernel(
     # A criterion's value is T Σ_k w_k row_k divided by its normaliser (distance, T or 1),
     # so each point contributes its row times the normalisation of a one-point quadrature.
     values = criteria.criterion_values(rows, np.array([1.0]), duration, speed * duration)
-    reg_row = ca.sumsqr(e) + ca.sumsqr(qddot / criteria.ACCELERATION_SCALE_S2) + ca.sumsqr(effort)
+    reg_row = ca.sumsqr(e) + ca.sumsqr(qddot / 100.0) + ca.sumsqr(effort)
     if n_epi:
         floors = out["metabolic_floors"]
         epigraph = ca.vertcat(slack - floors[:n_epi], slack - floors[n_epi:]) / EPIGRAPH_SCALE_W

@@ -421,9 +421,7 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     p = ca.SX.sym("p", layout.n_p)
     psi = ca.SX.sym("psi", kernel.n_psi, n)
     p_w = p[layout.weights]
-    controls = layout.control_matrix(w) * ca.repmat(ca.DM(us), 1, n)
-    e = controls[:nm, :]
-    qdd = controls[[i for i, c in enumerate(layout.control_names) if c.startswith("qddot:")], :]
+    e = layout.control_matrix(w)[:nm, :] * ca.repmat(ca.DM(us[:nm]), 1, n)
 
     def part(name: str) -> ca.SX:
         return psi[kernel.offset(name), :]
@@ -433,13 +431,7 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     values = ca.mtimes(part("criteria"), quad)
     # Excitation changes between consecutive points: without them the trapezoidal scheme
     # lets excitations alternate from point to point (seen in vasti and glut_max) at no cost.
-    # The accelerations' changes (ProblemConfig.acceleration_smoothing) for the same reason.
-    changes = ca.sumsqr(e[:, 1:] - e[:, :-1])
-    if config.acceleration_smoothing:
-        changes += config.acceleration_smoothing * ca.sumsqr(
-            (qdd[:, 1:] - qdd[:, :-1]) / criteria.ACCELERATION_SCALE_S2
-        )
-    chatter = changes * (tr.intervals / (n - 1))
+    chatter = ca.sumsqr(e[:, 1:] - e[:, :-1]) * (tr.intervals / (n - 1))
     reg = criteria.REGULARISATION_WEIGHT * (ca.mtimes(part("regularisation"), quad) + chatter)
     # IPOPT sees the weighted sum divided by its typical size, so that its tolerances mean
     # the same for any weights; the optimum is unchanged (the division is by a constant

@@ -1,16 +1,17 @@
-"""Whether the joint accelerations alternate from point to point, and what smoothing them costs.
+"""Whether a solved gait's joint accelerations alternate from point to point (ring).
 
 The trapezoidal scheme constrains q̇ₖ₊₁ − q̇ₖ = h (q̈ₖ + q̈ₖ₊₁) / 2: only the sum of two
-neighbouring points' accelerations, so q̈ can ring (alternate in sign from point to
-point) where the dynamics allow it. Solves ``cot`` alone cold from the reference walk at
-each ``--smoothing`` weight (``ProblemConfig.acceleration_smoothing``, the squared
-changes of q̈ between points in the regularisation) and gives, per weight, the IPOPT
-iterations, the ``cot`` reached and the objective, and per coordinate the ringing index
-(:func:`ringing_index`: 1 for a pure alternation, near 0 for a smooth curve) and the
-largest |q̈|.
+neighbouring points' accelerations. It is A-stable but not L-stable (its
+amplification factor tends to −1 for an ever stiffer mode: Hairer & Wanner 1996,
+*Solving Ordinary Differential Equations II*, Springer, §IV.3), so a stiff mode such as
+the foot's contact is not damped but flips sign from one point to the next; nor is
+Hermite–Simpson (three-stage Lobatto IIIA). Solves ``cot`` alone cold from the reference
+walk with each ``--config SCHEME:INTERVALS`` and gives, per solve, the IPOPT iterations,
+the ``cot`` reached and, per coordinate, the ringing index (:func:`ringing_index`: 1 for
+a pure alternation, near 0 for a smooth curve) and the largest |q̈|.
 
-    python studies/acceleration_chatter.py --smoothing 0 --smoothing 1 \\
-        --json studies/results/acceleration_chatter.json
+    python studies/acceleration_chatter.py --config trapezoidal:50 \\
+        --config hermite_simpson:25 --json studies/results/acceleration_chatter.json
 """
 
 from __future__ import annotations
@@ -22,14 +23,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from benchmark_inner import add_metabolic_argument, checked_common, smoothing_weight
+from benchmark_inner import add_metabolic_argument
 from provenance import git_commit, header, write_summary
 
 from solver import guess as guesses
+from solver.bounds import check_speed
 from solver.criteria import validate_weights
 from solver.problem import ProblemConfig, get_problem, solve
 from tuner.inner import targets
 from tuner.normative import load_normative
+
+DEFAULT_CONFIGS = ("trapezoidal:50", "hermite_simpson:25")
 
 
 def ringing_index(values: np.ndarray) -> float:
@@ -46,38 +50,52 @@ def accelerations(controls: np.ndarray, names: tuple[str, ...]) -> dict[str, np.
     return {n.split(":", 1)[1]: controls[i] for i, n in enumerate(names) if n.startswith("qddot:")}
 
 
+def scheme_and_mesh(text: str) -> ProblemConfig:
+    """``SCHEME:INTERVALS`` as a configuration's scheme and mesh (``argparse`` type)."""
+    scheme, _, intervals = text.partition(":")
+    try:
+        return ProblemConfig(intervals=int(intervals), scheme=scheme)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r}: SCHEME:INTERVALS ({exc})") from None
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Solve ``cot`` alone at every weight and print (and with ``--json`` write) the
-    iterations, the ``cot`` and each coordinate's ringing."""
+    """Solve ``cot`` alone with every configuration and print (and with ``--json``
+    write) the iterations, the ``cot`` and each coordinate's ringing."""
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--mesh", type=int, default=50, help="mesh intervals")
-    parser.add_argument("--speed", type=float, default=1.2, help="imposed speed [m/s]")
     parser.add_argument(
-        "--smoothing",
-        type=smoothing_weight,
+        "--config",
+        type=scheme_and_mesh,
         action="append",
         default=[],
-        metavar="W",
-        help="an acceleration_smoothing weight to solve at (repeatable; default 0 and 1)",
+        metavar="SCHEME:INTERVALS",
+        help="a scheme and mesh to solve with (repeatable; default "
+        f"{' and '.join(DEFAULT_CONFIGS)})",
     )
+    parser.add_argument("--speed", type=float, default=1.2, help="imposed speed [m/s]")
     parser.add_argument("--json", default=None, help="write the solves here")
     add_metabolic_argument(parser)
     parser.set_defaults(metabolic="bhargava2004_epigraph")
     args = parser.parse_args(argv)
-    weights = args.smoothing or [0.0, 1.0]
-    if len(set(weights)) < len(weights):
-        parser.error(f"--smoothing: each weight once, got {weights}")
-    speed = checked_common(parser, args)
+    configs = args.config or [scheme_and_mesh(c) for c in DEFAULT_CONFIGS]
+    if len(set(configs)) < len(configs):
+        parser.error("--config: each scheme and mesh once")
+    try:
+        speed = check_speed(args.speed)
+    except ValueError as exc:
+        parser.error(f"--speed: {exc}")
+    if args.json and (Path(args.json).is_dir() or not Path(args.json).parent.is_dir()):
+        parser.error(f"--json: {args.json} is a folder or its folder does not exist")
     commit = git_commit()
     normative = load_normative()
     rows: list[dict[str, Any]] = []
     t0 = time.perf_counter()
-    for weight in weights:
+    for config in configs:
         problem = get_problem(
             ProblemConfig(
-                intervals=args.mesh, metabolic_model=args.metabolic, acceleration_smoothing=weight
+                intervals=config.intervals, scheme=config.scheme, metabolic_model=args.metabolic
             )
         )
         s = solve(
@@ -89,25 +107,26 @@ def main(argv: list[str] | None = None) -> int:
         )
         _, _, _, controls = problem.unpack(s.variables, speed)
         qdd = accelerations(controls, problem.layout.control_names)
-        row = {
-            "acceleration_smoothing": weight,
-            "success": s.success,
-            "status": s.status,
-            "iterations": s.iterations,
-            "wall_time_s": s.wall_time_s,
-            "cot": s.criteria["cot"],
-            "objective": s.objective,
-            "regularisation": s.regularisation,
-            "ringing_index": {k: ringing_index(v) for k, v in qdd.items()},
-            "max_abs_qddot": {k: float(np.max(np.abs(v))) for k, v in qdd.items()},
-        }
-        rows.append(row)
-        ringing = row["ringing_index"]
+        ringing = {k: ringing_index(v) for k, v in qdd.items()}
+        rows.append(
+            {
+                "scheme": config.scheme,
+                "intervals": config.intervals,
+                "points": problem.n_points,
+                "success": s.success,
+                "status": s.status,
+                "iterations": s.iterations,
+                "cot": s.criteria["cot"],
+                "objective": s.objective,
+                "ringing_index": ringing,
+                "median_ringing_index": float(np.median(list(ringing.values()))),
+                "max_abs_qddot": {k: float(np.max(np.abs(v))) for k, v in qdd.items()},
+            }
+        )
         print(
-            f"smoothing {weight:g}: {s.status}, {s.iterations} iterations, "
-            f"cot {s.criteria['cot']:.5f}, "
-            f"objective {s.objective:.5f}; ringing median {np.median(list(ringing.values())):.2f}, "
-            f"largest {max(ringing.values()):.2f} ({max(ringing, key=ringing.__getitem__)})  "
+            f"{config.scheme} {config.intervals}: {s.status}, {s.iterations} iterations, "
+            f"cot {s.criteria['cot']:.5f}; ringing median {rows[-1]['median_ringing_index']:.2f}"
+            f", least {min(ringing.values()):.2f} ({min(ringing, key=ringing.__getitem__)})  "
             f"({time.perf_counter() - t0:.0f} s so far)",
             flush=True,
         )
@@ -116,7 +135,6 @@ def main(argv: list[str] | None = None) -> int:
             Path(args.json),
             {
                 **header(commit),
-                "mesh": args.mesh,
                 "speed_m_s": speed,
                 "metabolic_model": args.metabolic,
                 "solves": rows,

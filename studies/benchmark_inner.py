@@ -333,49 +333,12 @@ def add_metabolic_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def checked_common(parser: argparse.ArgumentParser, args: argparse.Namespace) -> float:
-    """Refuse a ``--mesh`` under 2 intervals, a ``--speed`` the solver refuses and a
-    ``--json`` that is a folder or in a missing one, with one line and argparse's exit
-    code, before any solve; return the speed [m/s]."""
-    if args.mesh < 2:
-        parser.error(f"--mesh: at least 2 intervals, got {args.mesh}")
-    if args.json and (Path(args.json).is_dir() or not Path(args.json).parent.is_dir()):
-        parser.error(f"--json: {args.json} is a folder or its folder does not exist")
-    try:
-        return check_speed(args.speed)
-    except ValueError as exc:
-        parser.error(f"--speed: {exc}")
-
-
-def smoothing_weight(text: str) -> float:
-    """``--acceleration-smoothing``'s value, refused as ``ProblemConfig`` refuses it."""
-    try:
-        value = float(text)
-        ProblemConfig(acceleration_smoothing=value)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return value
-
-
-def add_smoothing_argument(parser: argparse.ArgumentParser) -> None:
-    """``--acceleration-smoothing W``: ``ProblemConfig.acceleration_smoothing``."""
-    parser.add_argument(
-        "--acceleration-smoothing",
-        type=smoothing_weight,
-        default=ProblemConfig().acceleration_smoothing,
-        metavar="W",
-        help="weight of the accelerations' changes from point to point in the "
-        "regularisation (ProblemConfig.acceleration_smoothing; default %(default)s)",
-    )
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--mesh", type=int, default=50)
     parser.add_argument("--scheme", default="trapezoidal")
-    add_smoothing_argument(parser)
     parser.add_argument("--vectors", type=int, default=20)
     parser.add_argument("--cot-led", type=int, default=10, help="cot-led weight vectors")
     parser.add_argument("--seed", type=int, default=0)
@@ -448,7 +411,6 @@ def main(argv: list[str] | None = None) -> int:
             intervals=args.mesh,
             scheme=args.scheme,
             metabolic_model=args.metabolic,
-            acceleration_smoothing=args.acceleration_smoothing,
             ipopt_options=ipopt,
             warm_to_polish=args.warm_to_polish,
         )
@@ -517,7 +479,6 @@ def main(argv: list[str] | None = None) -> int:
         "speed_m_s": speed,
         "scheme": args.scheme,
         "metabolic_model": args.metabolic,
-        "acceleration_smoothing": args.acceleration_smoothing,
         "ipopt_options": dict(ipopt),
         "beside_options": dict(beside),
         # The project's default, under the options above.

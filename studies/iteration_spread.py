@@ -32,8 +32,6 @@ from typing import Any
 import numpy as np
 from benchmark_inner import (
     add_metabolic_argument,
-    add_smoothing_argument,
-    checked_common,
     cot_led_draws,
     ipopt_options,
     refuse_bad_options,
@@ -42,6 +40,7 @@ from provenance import git_commit, header, write_summary
 from records import table3_weights
 
 from solver import guess as guesses
+from solver.bounds import check_speed
 from solver.criteria import validate_weights
 from solver.problem import Guess, ProblemConfig, get_problem, solve
 from tuner.inner import targets
@@ -113,7 +112,6 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--json", default=None, help="write the runs and the spread here")
     add_metabolic_argument(parser)
-    add_smoothing_argument(parser)
     parser.set_defaults(metabolic="bhargava2004_epigraph")
     args = parser.parse_args(argv)
     if args.starts < 2:
@@ -122,19 +120,21 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--eps: a finite ε ≥ 0, got {args.eps}")
     if any(i < 0 for i in args.cot_led) or len(set(args.cot_led)) < len(args.cot_led):
         parser.error(f"--cot-led: vector numbers ≥ 0, each once, got {args.cot_led}")
-    speed = checked_common(parser, args)
+    if args.mesh < 2:
+        parser.error(f"--mesh: at least 2 intervals, got {args.mesh}")
+    try:
+        speed = check_speed(args.speed)
+    except ValueError as exc:
+        parser.error(f"--speed: {exc}")
     try:
         ipopt = ipopt_options(args.ipopt)
     except ValueError as exc:
         parser.error(str(exc))
+    if args.json and (Path(args.json).is_dir() or not Path(args.json).parent.is_dir()):
+        parser.error(f"--json: {args.json} is a folder or its folder does not exist")
     commit = git_commit()
     problem = get_problem(
-        ProblemConfig(
-            intervals=args.mesh,
-            metabolic_model=args.metabolic,
-            acceleration_smoothing=args.acceleration_smoothing,
-            ipopt_options=ipopt,
-        )
+        ProblemConfig(intervals=args.mesh, metabolic_model=args.metabolic, ipopt_options=ipopt)
     )
     refuse_bad_options(parser, problem, "--ipopt")
     target = targets(problem, load_normative())
@@ -179,7 +179,6 @@ def main(argv: list[str] | None = None) -> int:
         "mesh": args.mesh,
         "speed_m_s": speed,
         "metabolic_model": args.metabolic,
-        "acceleration_smoothing": args.acceleration_smoothing,
         "eps": args.eps,
         "ipopt_options": dict(ipopt),
         "target_iterations": TARGET_ITERATIONS,

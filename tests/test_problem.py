@@ -17,7 +17,7 @@ import pytest
 
 from solver import guess as guesses
 from solver import problem as problem_module
-from solver.criteria import CRITERIA, validate_weights
+from solver.criteria import CRITERIA
 from solver.export import export_grf, export_states
 from solver.model import BUILTIN_MODELS, DEFAULT_MODEL_PATH, model_content_hash
 from solver.problem import (
@@ -248,8 +248,6 @@ def test_format_2_solutions_still_load(
         arrays = {k: data[k] for k in data.files}
     meta = json.loads(str(arrays["solution_json"]))
     del meta["model_hash"], meta["code_version"]
-    # Nor the configuration fields added since.
-    del meta["config"]["acceleration_smoothing"]
     arrays.update(solution_format_version=np.int64(2), solution_json=np.array(json.dumps(meta)))
     old = tmp_path / "old.npz"
     np.savez(old, **arrays)
@@ -340,28 +338,6 @@ def test_bad_configuration_rejected() -> None:
     for bad in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="max_wall_time_s"):
             ProblemConfig(max_wall_time_s=bad)
-    for weight in (-1.0, float("nan"), float("inf"), True, "1"):
-        with pytest.raises(ValueError, match="acceleration_smoothing must be finite and ≥ 0"):
-            ProblemConfig(acceleration_smoothing=weight)  # type: ignore[arg-type]
-
-
-def test_acceleration_smoothing_adds_the_accelerations_changes_by_hand() -> None:
-    intervals, weight = 4, 2.5
-    plain = get_problem(ProblemConfig(intervals=intervals))
-    smooth = get_problem(ProblemConfig(intervals=intervals, acceleration_smoothing=weight))
-    guess = guesses.from_reference(plain, SPEED)
-    w = plain.pack(guess)
-    p = plain.parameters(validate_weights({"muscle_activity": 1.0}), SPEED)
-    # The controls are (e, τ_act, q̈, …) in SI (Guess): q̈ by the model's counts.
-    nm, na = len(plain.model.muscles), len(plain.model.actuators)
-    qdd = guess.controls[nm + na : nm + na + len(plain.model.coordinate_names)]
-    changes = np.sum((np.diff(qdd, axis=1) / 100.0) ** 2)
-    expected = 1e-3 * weight * changes * intervals / (plain.n_points - 1)
-    assert expected > 1e-6
-    # terms: the criteria, then the regularisation, then the objective's typical size.
-    reg_plain = float(np.asarray(plain.terms(w, p)).ravel()[-2])
-    reg_smooth = float(np.asarray(smooth.terms(w, p)).ravel()[-2])
-    assert reg_smooth - reg_plain == pytest.approx(expected, rel=1e-9)
 
 
 def test_tracking_weight_needs_targets(problem: BuiltProblem) -> None:

@@ -521,15 +521,8 @@ def test_iteration_spread_perturbs_every_entry_by_its_own_seed_and_refuses_bad_i
         (("--speed", "0"), "--speed: "),
         (("--json", str(ROOT / "studies")), "--json: "),
         (("--mesh", "4", "--ipopt", "no_such_option=1"), "--ipopt: "),
-        (("--acceleration-smoothing=-1",), "acceleration_smoothing must be finite and ≥ 0"),
-        (("--acceleration-smoothing", "x"), "--acceleration-smoothing: could not convert"),
     ):
         assert_refused("iteration_spread.py", args, message)
-    assert_refused(
-        "benchmark_inner.py",
-        ("--acceleration-smoothing", "nan"),
-        "acceleration_smoothing must be finite and ≥ 0",
-    )
 
 
 def test_ringing_index_by_hand_and_acceleration_chatter_refuses_bad_input() -> None:
@@ -550,9 +543,10 @@ def test_ringing_index_by_hand_and_acceleration_chatter_refuses_bad_input() -> N
     assert list(rows) == ["hip", "knee"]
     np.testing.assert_array_equal(rows["knee"], controls[2])
     for args, message in (
-        (("--smoothing=-1",), "acceleration_smoothing must be finite and ≥ 0"),
-        (("--smoothing", "1", "--smoothing", "1"), "--smoothing: each weight once"),
-        (("--mesh", "1"), "--mesh: at least 2"),
+        (("--config", "euler:50"), "'euler:50': SCHEME:INTERVALS"),
+        (("--config", "trapezoidal"), "'trapezoidal': SCHEME:INTERVALS"),
+        (("--config", "trapezoidal:0"), "'trapezoidal:0': SCHEME:INTERVALS"),
+        (("--config", "trapezoidal:9", "--config", "trapezoidal:9"), "--config: each scheme"),
         (("--speed", "0"), "--speed: "),
         (("--json", str(ROOT / "studies")), "--json: "),
     ):

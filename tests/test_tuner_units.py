@@ -111,9 +111,6 @@ BASE = {"name": "s", "criteria": ["cot", "impact"]}
         ({"criteria": ["cot"]}, "criteria: a study needs two criteria or more"),
         ({"sampler": "cmaes"}, "sampler: CMA-ES needs two search dimensions"),
         ({"speed": True}, "speed: Value error, an imposed speed in m/s"),
-        ({"acceleration_smoothing": -1.0}, "acceleration_smoothing:"),
-        ({"acceleration_smoothing": float("inf")}, "acceleration_smoothing:"),
-        ({"acceleration_smoothing": True}, "acceleration_smoothing: Value error, a weight ≥ 0"),
         ({"enqueue": [{"impact": 1e3}]}, "enqueue[0].impact: 1000.0 is outside its range"),
         (
             {"reference_weights": {"tracking": 1.0}},

@@ -31,7 +31,6 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationError,
-    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -146,13 +145,6 @@ def _check_weights(value: dict[str, float]) -> dict[str, float]:
     return value
 
 
-#: What a field that YAML could read as true or false wants instead.
-NOT_A_FLAG = {
-    "speed": "an imposed speed in m/s, 'free', or nothing (the set's speed)",
-    "acceleration_smoothing": "a weight ≥ 0 (0 for none), not true or false",
-}
-
-
 class ProblemDefinition(BaseModel):
     """What every inner solve of a study (or a job) shares: the model, the normative set
     it is scored against, the speed, the transcription and each solve's budget."""
@@ -172,9 +164,6 @@ class ProblemDefinition(BaseModel):
     metabolic_model: Literal["bhargava2004", "bhargava2004_epigraph", "umberger2010"] = (
         "bhargava2004"
     )
-    # The accelerations' point-to-point changes in the fixed regularisation
-    # (ProblemConfig.acceleration_smoothing; 0, the default, for none: README, "Measured").
-    acceleration_smoothing: float = Field(default=0.0, ge=0, allow_inf_nan=False)
     budget: Budget = Field(default_factory=Budget)
 
     @field_validator("normative", "tracking_normative")
@@ -184,11 +173,11 @@ class ProblemDefinition(BaseModel):
             raise ValueError(f"unknown normative set {value!r}; known: {', '.join(BUILTIN_SETS)}")
         return value
 
-    @field_validator("speed", "acceleration_smoothing", mode="before")
+    @field_validator("speed", mode="before")
     @classmethod
-    def _not_a_flag(cls, value: Any, info: ValidationInfo) -> Any:
+    def _not_a_flag(cls, value: Any) -> Any:
         if isinstance(value, bool):
-            raise ValueError(NOT_A_FLAG[str(info.field_name)])
+            raise ValueError("an imposed speed in m/s, 'free', or nothing (the set's speed)")
         return value
 
     @field_validator("speed")

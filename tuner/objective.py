@@ -214,7 +214,6 @@ def build_context(definition: StudyDefinition, scales: Mapping[str, float]) -> S
         scheme=definition.scheme,
         speed_mode=mode,
         metabolic_model=definition.metabolic_model,
-        acceleration_smoothing=definition.acceleration_smoothing,
         model_path=model_path(definition.model),
     )
     return StudyContext(definition, normative, tracking, speed, config, dict(scales))

@@ -15,7 +15,11 @@ own start), so a variant's μ starts its polish too: the first attempts compare,
 totals (both are recorded).
 With ``--beside NAME=VALUE`` (repeatable) each start is solved again at each first μ
 with those IPOPT options over the study's too (say ``mu_strategy=monotone``, the warm
-start's barrier rule before adaptive μ), right after the same μ without them.
+start's barrier rule before adaptive μ), right after the same μ without them. With
+``--gait`` each start is also solved from the source's gait without its multipliers,
+as the tuner solves a ``gait`` start (the cold strategy and budget from that point);
+its first attempt is a cold one, so the summary then compares the totals too (every
+attempt, the polish included).
 Prints and records, per start, each variant's first attempt (iterations, status, wall
 time) and total; and the paired summary: by variant, how many starts converged; over the
 starts that converged under every variant, the median and mean first attempt and its
@@ -26,6 +30,7 @@ fewer, more or the same iterations as the first.
         --json studies/results/warm_paired_gait2d_epigraph.json
     python studies/warm_paired.py --storage sqlite:///out/gait2d.db --mu 1e-7 \\
         --beside mu_strategy=monotone
+    python studies/warm_paired.py --storage sqlite:///out/gait2d.db --mu 1e-7 --gait
 """
 
 from __future__ import annotations
@@ -54,15 +59,19 @@ from tuner import storage
 from tuner.objective import budget_config, build_context
 
 
-def paired_summary(rows: Sequence[dict[str, Any]], labels: Sequence[str]) -> dict[str, Any]:
+def paired_summary(
+    rows: Sequence[dict[str, Any]], labels: Sequence[str], total: bool = False
+) -> dict[str, Any]:
     """The paired counts of :func:`main`'s starts.
 
     Parameters
     ----------
     rows : one per start, each label's ``{"iterations": int, "wall_time_s": float,
         "success": bool}`` (its first attempt's iterations and wall time [s]; whether it
-        converged) under the label.
+        converged) under the label, and with ``total`` its ``total_iterations`` and
+        ``total_wall_time_s`` (every attempt's).
     labels : the variants, the first the one the others are compared with.
+    total : compare the totals instead of the first attempts.
 
     Returns
     -------
@@ -72,21 +81,24 @@ def paired_summary(rows: Sequence[dict[str, Any]], labels: Sequence[str]) -> dic
     many of those it took ``fewer``, ``more`` or the ``same`` iterations as the first
     label. A start that failed sooner would otherwise count as fewer.
     """
+    its_key, time_key = (
+        ("total_iterations", "total_wall_time_s") if total else ("iterations", "wall_time_s")
+    )
     both = [r for r in rows if all(r[label]["success"] for label in labels)]
     out: dict[str, Any] = {"starts": len(rows), "converged_by_all": len(both)}
     for label in labels:
-        its = [r[label]["iterations"] for r in both]
+        its = [r[label][its_key] for r in both]
         out[label] = {
             "converged": sum(1 for r in rows if r[label]["success"]),
             "median_iterations": statistics.median(its) if its else None,
             "mean_iterations": statistics.fmean(its) if its else None,
-            "median_wall_time_s": statistics.median(r[label]["wall_time_s"] for r in both)
+            "median_wall_time_s": statistics.median(r[label][time_key] for r in both)
             if both
             else None,
         }
     first = labels[0]
     for label in labels[1:]:
-        diff = [r[label]["iterations"] - r[first]["iterations"] for r in both]
+        diff = [r[label][its_key] - r[first][its_key] for r in both]
         out[f"{label} against {first}"] = {
             "fewer": sum(1 for d in diff if d < 0),
             "more": sum(1 for d in diff if d > 0),
@@ -102,31 +114,38 @@ def solved_again(
     speed_m_s: float,
     mean: np.ndarray,
     weight: np.ndarray,
+    multipliers: bool = True,
 ) -> dict[str, Any]:
-    """A warm start from ``gait`` (with its multipliers) solved again: its first
-    attempt's iterations, status and wall time [s], its total iterations, whether it
-    converged and its objective. A non-finite point is a failed start, as a trial records
-    it; its iterations are then those of all its attempts and its wall time ``None`` (the
-    error carries no others)."""
+    """A warm start from ``gait`` (with its multipliers; without, a cold start from its
+    point) solved again: its first attempt's iterations, status and wall time [s], its
+    total iterations and wall time, whether it converged and its objective. A non-finite
+    point is a failed start, as a trial records it; its iterations are then those of all
+    its attempts and its wall times ``None`` (the error carries no others)."""
+    start = guesses.from_solution(problem, gait)
+    if not multipliers:
+        start = dataclasses.replace(start, lam_x=None, lam_g=None)
     try:
-        s = solve(problem, weights, guesses.from_solution(problem, gait), speed_m_s, mean, weight)
+        s = solve(problem, weights, start, speed_m_s, mean, weight)
     except NonFiniteSolutionError as exc:
         return {
             "iterations": exc.iterations,
             "status": exc.status,
             "wall_time_s": None,
             "total_iterations": exc.iterations,
+            "total_wall_time_s": None,
             "success": False,
             "objective": None,
         }
     first = s.attempts[0]
-    if first.strategy != "warm":
-        raise RuntimeError(f"expected a warm first attempt, IPOPT ran {first.strategy!r}")
+    expected = "warm" if multipliers else "adaptive"
+    if first.strategy != expected:
+        raise RuntimeError(f"expected a {expected} first attempt, IPOPT ran {first.strategy!r}")
     return {
         "iterations": first.iterations,
         "status": first.status,
         "wall_time_s": first.wall_time_s,
         "total_iterations": s.iterations,
+        "total_wall_time_s": s.wall_time_s,
         # A warm start has no retry: the solve converged where its first attempt did.
         "success": s.success,
         "objective": s.objective,
@@ -147,6 +166,12 @@ def main(argv: list[str] | None = None) -> int:
         metavar="NAME=VALUE",
         help="solve every start again at each first μ with this IPOPT option too "
         "(repeatable), e.g. mu_strategy=monotone",
+    )
+    parser.add_argument(
+        "--gait",
+        action="store_true",
+        help="also solve every start from the source's gait without its multipliers "
+        "(the tuner's gait start: the cold strategy and budget)",
     )
     parser.add_argument("--json", default=None)
     args = parser.parse_args(argv)
@@ -174,6 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     context = build_context(definition, {k: 1.0 for k in definition.criteria})
     mean, weight = context.tracking_targets
     warm_config = budget_config(context, start="warm", wall_time_left_s=None)
+    gait_problem = get_problem(budget_config(context, start="gait", wall_time_left_s=None))
     sources = {c.source_trial: c for c in storage.candidates(study, context.nlp)}
     # Each first μ alone, then with the --beside options: the pairs run side by side.
     variants: dict[str, tuple[tuple[str, str | float | int], ...]] = {}
@@ -182,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
         if beside:
             named = " ".join(f"{k}={v}" for k, v in beside)
             variants[f"mu_init {mu:g}, {named}"] = (("mu_init", mu), *beside)
-    labels = list(variants)
+    labels = [*variants, *(["gait start"] if args.gait else [])]
     default_mu = EPIGRAPH_MU_INIT["warm"]
     default = f"mu_init {default_mu:g}" if default_mu in first_mus else None
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
@@ -220,6 +246,10 @@ def main(argv: list[str] | None = None) -> int:
             options = (*warm_config.ipopt_options, *extra)
             problem = get_problem(dataclasses.replace(warm_config, ipopt_options=options))
             row[label] = solved_again(problem, weights, gait, context.speed_m_s, mean, weight)
+        if args.gait:
+            row["gait start"] = solved_again(
+                gait_problem, weights, gait, context.speed_m_s, mean, weight, multipliers=False
+            )
         rows.append(row)
         print(
             f"trial {trial.number:3d} from {source:3d}: "
@@ -246,9 +276,13 @@ def main(argv: list[str] | None = None) -> int:
             "of": sum(1 for r in rows if r["stored_warm_attempt"] is not None),
         },
         "summary": paired_summary(rows, labels),
+        # A gait start's first attempt is a cold one: its totals compare.
+        "summary_of_totals": paired_summary(rows, labels, total=True) if args.gait else None,
         "runs": rows,
     }
     print(result["summary"])
+    if args.gait:
+        print(result["summary_of_totals"])
     if args.json:
         write_summary(Path(args.json), result)
     return 0

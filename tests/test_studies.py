@@ -440,6 +440,17 @@ def test_warm_paired_counts_the_starts_that_converged_under_every_mu() -> None:
         "median_wall_time_s": 1.0,
     }
     assert summary["b against a"] == {"fewer": 1, "more": 1, "same": 1}
+    # The totals (say a gait start's cold attempt and polish against a warm attempt's).
+    for row in rows:
+        for label, extra in (("a", 5), ("b", 40)):
+            total = row[label]["iterations"] + extra
+            row[label].update(total_iterations=total, total_wall_time_s=total / 10)
+    totals = paired_summary(rows, ["a", "b"], total=True)
+    # a 15, 25, 35; b 52, 60, 64.
+    assert totals["a"]["median_iterations"] == 25 and totals["a"]["median_wall_time_s"] == 2.5
+    assert totals["b"]["mean_iterations"] == 176 / 3
+    assert totals["b"]["median_wall_time_s"] == 6.0
+    assert totals["b against a"] == {"fewer": 0, "more": 3, "same": 0}
 
 
 def test_warm_paired_refuses_a_missing_storage_and_a_bad_mu(tmp_path: Path) -> None:

@@ -21,6 +21,7 @@ time and iterations of each set, cold and warm, and the peak resident memory.
     python studies/benchmark_inner.py --vectors 0 --cot-led 8 --metabolic bhargava2004
     python studies/benchmark_inner.py --vectors 0 --cot-led 8 --speed 1.26   # the tuner's speed
     python studies/benchmark_inner.py --vectors 0 --cot-led 8 --beside mumps_scaling=0
+    python studies/benchmark_inner.py --vectors 6 --cot-led 8 --gait-start   # no multipliers
     python studies/benchmark_inner.py --only-moco --json FILE   # Moco's prediction, ~1 h
 
 With an epigraph ``cot`` (:data:`solver.metabolics.EPIGRAPH_MODELS`: a slack per muscle
@@ -34,7 +35,9 @@ NAME=VALUE`` every solve of the vectors and Table 3 is solved again at once with
 IPOPT options too, from the same start (recorded as start ``cold*`` or ``warm*``), and the
 summary gives the medians of the paired ratios (beside over default): each compares two
 solves run one after the other, not two runs that may be many minutes apart on a machine
-whose speed drifts.
+whose speed drifts. With ``--gait-start`` every warm start is solved again from the same
+gait without its multipliers (start ``gait``, as the tuner solves a ``gait`` start: the
+cold strategy from that point), and ``gait_over_warm`` gives the paired ratios.
 """
 
 from __future__ import annotations
@@ -236,13 +239,14 @@ def record(
     )
 
 
-def paired_ratios(runs: list[Run], start: str) -> dict[str, float]:
+def paired_ratios(runs: list[Run], start: str, other: str | None = None) -> dict[str, float]:
     """Medians over the vectors solved both ways, converged both times (in one iteration
-    or more), of ``start*``'s over ``start``'s wall time, iterations and time per
-    iteration (the two solves of a vector matched by its label)."""
+    or more), of ``other``'s (default ``start*``) over ``start``'s wall time, iterations
+    and time per iteration (the two solves of a vector matched by its label)."""
+    other = other or f"{start}*"
     counted = [r for r in runs if r.success and r.iterations > 0]
     base = {r.label: r for r in counted if r.start == start}
-    pairs = [(base[r.label], r) for r in counted if r.start == f"{start}*" and r.label in base]
+    pairs = [(base[r.label], r) for r in counted if r.start == other and r.label in base]
     if not pairs:
         return {}
     return {
@@ -368,6 +372,13 @@ def main(argv: list[str] | None = None) -> int:
         "(recorded as start 'warm*')",
     )
     parser.add_argument(
+        "--gait-start",
+        action="store_true",
+        help="also solve each warm start from the same gait without its multipliers (a "
+        "cold start from that point, as the tuner solves a 'gait' start; recorded as "
+        "start 'gait')",
+    )
+    parser.add_argument(
         "--ipopt",
         action="append",
         default=[],
@@ -456,6 +467,9 @@ def main(argv: list[str] | None = None) -> int:
         warm = solved(label, "warm", problem, w, start, speed, target, runs)
         if args.both_warm or beside:
             solved(label, "warm*", other, w, start, speed, target, runs)
+        if args.gait_start:
+            point = dataclasses.replace(start, lam_x=None, lam_g=None)
+            solved(label, "gait", problem, w, point, speed, target, runs)
         # Only the default strategy's solves seed later ones: the sequence stays the same.
         pool.extend(s for s in (cold, warm) if s.success)
 
@@ -515,6 +529,13 @@ def main(argv: list[str] | None = None) -> int:
         "random_cold_other": summarise(rnd, "cold*"),
         "cot_led_cold_other": summarise(led, "cold*"),
         "table3_cold_other": summarise([r for r in runs if r.label.startswith("table 3")], "cold*"),
+        # --gait-start: the warm starts' gaits without their multipliers.
+        "random_gait": summarise(rnd, "gait"),
+        "cot_led_gait": summarise(led, "gait"),
+        "gait_over_warm": {
+            name: paired_ratios(sel, "warm", "gait")
+            for name, sel in (("random", rnd), ("cot_led", led))
+        },
         "paired_ratios": {
             f"{name}_{start}": paired_ratios(sel, start)
             for name, sel in (("random", rnd), ("cot_led", led))

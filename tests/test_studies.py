@@ -380,6 +380,9 @@ def test_benchmark_pairs_each_solve_with_its_beside_solve() -> None:
     # Seconds per iteration: 0.08/0.1, 0.12/0.1, 0.075/0.1.
     assert ratios["median_time_per_iteration_ratio"] == pytest.approx(0.8)
     assert paired_ratios(runs, "warm") == {}
+    # Another start named (--gait-start's 'gait' against 'warm'): the same pairing.
+    renamed = [dataclasses.replace(r, start="gait" if r.start == "cold*" else r.start) for r in runs]
+    assert paired_ratios(renamed, "cold", "gait") == ratios
 
 
 def test_inertia_warm_mu_list_takes_positive_values_only() -> None:

@@ -381,7 +381,9 @@ def test_benchmark_pairs_each_solve_with_its_beside_solve() -> None:
     assert ratios["median_time_per_iteration_ratio"] == pytest.approx(0.8)
     assert paired_ratios(runs, "warm") == {}
     # Another start named (--gait-start's 'gait' against 'warm'): the same pairing.
-    renamed = [dataclasses.replace(r, start="gait" if r.start == "cold*" else r.start) for r in runs]
+    renamed = [
+        dataclasses.replace(r, start="gait" if r.start == "cold*" else r.start) for r in runs
+    ]
     assert paired_ratios(renamed, "cold", "gait") == ratios
 
 

@@ -19,7 +19,7 @@ start's barrier rule before adaptive μ), right after the same μ without them. 
 ``--gait`` each start is also solved from the source's gait without its multipliers,
 as the tuner solves a ``gait`` start (the cold strategy and budget from that point);
 its first attempt is a cold one, so the summary then compares the totals too (every
-attempt, the polish included).
+attempt, the polish included). ``--limit N`` solves the first N starts only.
 Prints and records, per start, each variant's first attempt (iterations, status, wall
 time) and total; and the paired summary: by variant, how many starts converged; over the
 starts that converged under every variant, the median and mean first attempt and its
@@ -173,8 +173,17 @@ def main(argv: list[str] | None = None) -> int:
         help="also solve every start from the source's gait without its multipliers "
         "(the tuner's gait start: the cold strategy and budget)",
     )
+    parser.add_argument(
+        "--limit",
+        type=int,
+        default=None,
+        metavar="N",
+        help="solve only the first N starts (by trial number; default all)",
+    )
     parser.add_argument("--json", default=None)
     args = parser.parse_args(argv)
+    if args.limit is not None and args.limit < 1:
+        parser.error(f"--limit: at least 1 start, got {args.limit}")
     first_mus = mu_option(parser, args.mu)
     try:
         beside = ipopt_options(args.beside, "--beside")
@@ -233,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         starts.append((trial, int(source), gait, warm_attempt))
     rows: list[dict[str, Any]] = []
-    for trial, source, gait, warm_attempt in starts:
+    for trial, source, gait, warm_attempt in starts[: args.limit]:
         weights = storage.prefixed(trial.user_attrs, "solver_weight/")
         row: dict[str, Any] = {
             "trial": trial.number,
@@ -265,6 +274,7 @@ def main(argv: list[str] | None = None) -> int:
         "speed_m_s": context.speed_m_s,
         "warm_iterations": definition.budget.warm_iterations,
         "skipped_trials": skipped,
+        "limit": args.limit,
         "default_warm_mu_init": default_mu,
         "beside_options": dict(beside),
         # Whether the re-solves are the trials' own: at the default first μ (when it is

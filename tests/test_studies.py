@@ -466,6 +466,7 @@ def test_warm_paired_refuses_a_missing_storage_and_a_bad_mu(tmp_path: Path) -> N
         (("--storage", missing, "--mu", "1e-7,1e-7"), "--mu: comma-separated first μ > 0"),
         (("--storage", missing, "--beside", "mu_max"), "--beside wants NAME=VALUE"),
         (("--storage", missing, "--beside", "mu_init=3e-7"), "--beside: each option once"),
+        (("--storage", missing, "--limit", "0"), "--limit: at least 1 start"),
     ):
         assert_refused("warm_paired.py", args, message)
     assert not (tmp_path / "typo.db").exists(), "no storage is created"

@@ -1,14 +1,17 @@
 """Whether a solved gait's joint accelerations alternate from point to point (ring).
 
 The trapezoidal scheme constrains q̇ₖ₊₁ − q̇ₖ = h (q̈ₖ + q̈ₖ₊₁) / 2: only the sum of two
-neighbouring points' accelerations. It is A-stable but not L-stable (its
-amplification factor tends to −1 for an ever stiffer mode: Hairer & Wanner 1996,
-*Solving Ordinary Differential Equations II*, Springer, §IV.3), so a stiff mode such as
-the foot's contact is not damped but flips sign from one point to the next; nor is
-Hermite–Simpson (three-stage Lobatto IIIA). Solves ``cot`` alone cold from the reference
-walk with each ``--config SCHEME:INTERVALS`` and gives, per solve, the IPOPT iterations,
-the ``cot`` reached and, per coordinate, the ringing index (:func:`ringing_index`: 1 for
-a pure alternation, near 0 for a smooth curve) and the largest |q̈|.
+neighbouring points' accelerations. It is A-stable but not L-stable (its stability
+function tends to −1 for an ever stiffer mode: Hairer & Wanner 1996, *Solving Ordinary
+Differential Equations II*, Springer, §IV.3), so a stiff mode such as the foot's contact
+is not damped but flips sign from one point to the next. Hermite–Simpson (the three-stage
+Lobatto IIIA method) does not damp it either: its stability function tends to +1 at the
+mesh nodes. Solves ``cot`` alone cold from the reference walk with each ``--config
+SCHEME:INTERVALS`` and gives, per solve, the IPOPT iterations, the ``cot`` reached and,
+per coordinate, two measures of roughness over the points (:func:`ringing_index`, 1 for a
+pure alternation, √3/2 for uncorrelated noise, about 0 for a smooth curve;
+:func:`sign_change_share`, 1, 2/3 and about 0) and the largest |q̈| [rad/s², m/s² for
+the pelvis translations].
 
     python studies/acceleration_chatter.py --config trapezoidal:50 \\
         --config hermite_simpson:25 --json studies/results/acceleration_chatter.json
@@ -17,19 +20,20 @@ a pure alternation, near 0 for a smooth curve) and the largest |q̈|.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from benchmark_inner import add_metabolic_argument
+from benchmark_inner import add_metabolic_argument, checked_speed_and_json
 from provenance import git_commit, header, write_summary
 
 from solver import guess as guesses
-from solver.bounds import check_speed
 from solver.criteria import validate_weights
 from solver.problem import ProblemConfig, get_problem, solve
+from solver.solving import NonFiniteSolutionError
 from tuner.inner import targets
 from tuner.normative import load_normative
 
@@ -43,6 +47,15 @@ def ringing_index(values: np.ndarray) -> float:
     v = np.asarray(values, float)
     first = np.mean(np.abs(np.diff(v)))
     return float(np.mean(np.abs(np.diff(v, 2))) / (2.0 * first)) if first > 0 else 0.0
+
+
+def sign_change_share(values: np.ndarray) -> float:
+    """The share of consecutive changes Δvₖ, Δvₖ₊₁ of opposite sign (dimensionless): 1 for a
+    pure alternation, 2/3 for uncorrelated noise (the middle of three independent values
+    is their largest or smallest), 0 for a monotone sequence; ``nan`` for fewer than three
+    values."""
+    d = np.diff(np.asarray(values, float))
+    return float(np.mean(d[1:] * d[:-1] < 0)) if d.size > 1 else float("nan")
 
 
 def accelerations(controls: np.ndarray, names: tuple[str, ...]) -> dict[str, np.ndarray]:
@@ -74,7 +87,9 @@ def main(argv: list[str] | None = None) -> int:
         help="a scheme and mesh to solve with (repeatable; default "
         f"{' and '.join(DEFAULT_CONFIGS)})",
     )
-    parser.add_argument("--speed", type=float, default=1.2, help="imposed speed [m/s]")
+    parser.add_argument(
+        "--speed", type=float, default=1.2, help="imposed speed [m/s] (default %(default)s)"
+    )
     parser.add_argument("--json", default=None, help="write the solves here")
     add_metabolic_argument(parser)
     parser.set_defaults(metabolic="bhargava2004_epigraph")
@@ -82,32 +97,39 @@ def main(argv: list[str] | None = None) -> int:
     configs = args.config or [scheme_and_mesh(c) for c in DEFAULT_CONFIGS]
     if len(set(configs)) < len(configs):
         parser.error("--config: each scheme and mesh once")
-    try:
-        speed = check_speed(args.speed)
-    except ValueError as exc:
-        parser.error(f"--speed: {exc}")
-    if args.json and (Path(args.json).is_dir() or not Path(args.json).parent.is_dir()):
-        parser.error(f"--json: {args.json} is a folder or its folder does not exist")
+    speed = checked_speed_and_json(parser, args)
     commit = git_commit()
     normative = load_normative()
     rows: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     for config in configs:
-        problem = get_problem(
-            ProblemConfig(
-                intervals=config.intervals, scheme=config.scheme, metabolic_model=args.metabolic
+        problem = get_problem(dataclasses.replace(config, metabolic_model=args.metabolic))
+        label = f"{config.scheme} {config.intervals}"
+        try:
+            s = solve(
+                problem,
+                validate_weights({"cot": 1.0}),
+                guesses.from_reference(problem, speed),
+                speed,
+                *targets(problem, normative),
             )
-        )
-        s = solve(
-            problem,
-            validate_weights({"cot": 1.0}),
-            guesses.from_reference(problem, speed),
-            speed,
-            *targets(problem, normative),
-        )
+        except NonFiniteSolutionError as exc:
+            # A result, as a trial records it: the other configurations still run.
+            rows.append(
+                {
+                    "scheme": config.scheme,
+                    "intervals": config.intervals,
+                    "success": False,
+                    "status": exc.status,
+                    "iterations": exc.iterations,
+                }
+            )
+            print(f"{label}: {exc}", flush=True)
+            continue
         _, _, _, controls = problem.unpack(s.variables, speed)
         qdd = accelerations(controls, problem.layout.control_names)
         ringing = {k: ringing_index(v) for k, v in qdd.items()}
+        signs = {k: sign_change_share(v) for k, v in qdd.items()}
         rows.append(
             {
                 "scheme": config.scheme,
@@ -120,13 +142,15 @@ def main(argv: list[str] | None = None) -> int:
                 "objective": s.objective,
                 "ringing_index": ringing,
                 "median_ringing_index": float(np.median(list(ringing.values()))),
+                "sign_change_share": signs,
+                "median_sign_change_share": float(np.median(list(signs.values()))),
                 "max_abs_qddot": {k: float(np.max(np.abs(v))) for k, v in qdd.items()},
             }
         )
         print(
-            f"{config.scheme} {config.intervals}: {s.status}, {s.iterations} iterations, "
-            f"cot {s.criteria['cot']:.5f}; ringing median {rows[-1]['median_ringing_index']:.2f}"
-            f", least {min(ringing.values()):.2f} ({min(ringing, key=ringing.__getitem__)})  "
+            f"{label}: {s.status}, {s.iterations} iterations, cot {s.criteria['cot']:.5f}; "
+            f"ringing median {rows[-1]['median_ringing_index']:.2f}, sign changes median "
+            f"{rows[-1]['median_sign_change_share']:.2f}  "
             f"({time.perf_counter() - t0:.0f} s so far)",
             flush=True,
         )
@@ -137,6 +161,7 @@ def main(argv: list[str] | None = None) -> int:
                 **header(commit),
                 "speed_m_s": speed,
                 "metabolic_model": args.metabolic,
+                "max_abs_qddot_unit": "rad/s² (pelvis_tx, pelvis_ty: m/s²)",
                 "solves": rows,
             },
         )

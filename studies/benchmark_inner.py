@@ -35,9 +35,10 @@ NAME=VALUE`` every solve of the vectors and Table 3 is solved again at once with
 IPOPT options too, from the same start (recorded as start ``cold*`` or ``warm*``), and the
 summary gives the medians of the paired ratios (beside over default): each compares two
 solves run one after the other, not two runs that may be many minutes apart on a machine
-whose speed drifts. With ``--gait-start`` every warm start is solved again from the same
-gait without its multipliers (start ``gait``, as the tuner solves a ``gait`` start: the
-cold strategy from that point), and ``gait_over_warm`` gives the paired ratios.
+whose speed drifts. With ``--gait-start`` every warm start that keeps multipliers is
+solved again from the same gait without them (start ``gait``, as the tuner solves a
+``gait`` start: the cold strategy from that point, no retry), and ``gait_over_warm`` gives
+the paired ratios.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ from solver.problem import (
     solve,
 )
 from solver.solution import GaitSolution
-from solver.solving import epigraph_floor
+from solver.solving import epigraph_floor, takes_multipliers
 from tuner.inner import targets
 from tuner.normative import load_normative
 
@@ -239,6 +240,12 @@ def record(
     )
 
 
+def without_multipliers(guess: Guess) -> Guess:
+    """``guess``'s point without its IPOPT multipliers: a cold start from it (what the
+    tuner calls a ``gait`` start)."""
+    return dataclasses.replace(guess, lam_x=None, lam_g=None)
+
+
 def paired_ratios(runs: list[Run], start: str, other: str | None = None) -> dict[str, float]:
     """Medians over the vectors solved both ways, converged both times (in one iteration
     or more), of ``other``'s (default ``start*``) over ``start``'s wall time, iterations
@@ -337,6 +344,17 @@ def add_metabolic_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def checked_speed_and_json(parser: argparse.ArgumentParser, args: argparse.Namespace) -> float:
+    """The ``--speed`` [m/s] the solver takes; a speed it refuses, or a ``--json`` that is a
+    folder or in a missing one, refused with one line and argparse's exit code."""
+    if args.json and (Path(args.json).is_dir() or not Path(args.json).parent.is_dir()):
+        parser.error(f"--json: {args.json} is a folder or its folder does not exist")
+    try:
+        return check_speed(args.speed)
+    except ValueError as exc:
+        parser.error(f"--speed: {exc}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -374,9 +392,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--gait-start",
         action="store_true",
-        help="also solve each warm start from the same gait without its multipliers (a "
-        "cold start from that point, as the tuner solves a 'gait' start; recorded as "
-        "start 'gait')",
+        help="also solve each warm start that keeps multipliers from the same gait without "
+        "them (a cold start from that point without a retry, as the tuner solves a 'gait' "
+        "start; recorded as start 'gait')",
     )
     parser.add_argument(
         "--ipopt",
@@ -435,6 +453,10 @@ def main(argv: list[str] | None = None) -> int:
         )
     if beside:
         other = get_problem(dataclasses.replace(problem.config, ipopt_options=ipopt + beside))
+    # The tuner's gait start: no retry (a study falls back to the reference walk).
+    gait = None
+    if args.gait_start:
+        gait = get_problem(dataclasses.replace(problem.config, retry=False))
     for built, flag in ((problem, "--ipopt"), (other, "--beside")):
         refuse_bad_options(parser, built, flag)
 
@@ -467,9 +489,9 @@ def main(argv: list[str] | None = None) -> int:
         warm = solved(label, "warm", problem, w, start, speed, target, runs)
         if args.both_warm or beside:
             solved(label, "warm*", other, w, start, speed, target, runs)
-        if args.gait_start:
-            point = dataclasses.replace(start, lam_x=None, lam_g=None)
-            solved(label, "gait", problem, w, point, speed, target, runs)
+        # Only where the warm start keeps multipliers: else it is a gait start already.
+        if gait is not None and takes_multipliers(problem, w, start):
+            solved(label, "gait", gait, w, without_multipliers(start), speed, target, runs)
         # Only the default strategy's solves seed later ones: the sequence stays the same.
         pool.extend(s for s in (cold, warm) if s.success)
 
@@ -523,6 +545,7 @@ def main(argv: list[str] | None = None) -> int:
         "cot_led_cold": summarise(led, "cold"),
         "cot_led_warm": summarise(led, "warm"),
         "warm_to_polish": args.warm_to_polish,
+        "gait_start": args.gait_start,
         # The other warm strategy (--both-warm) or the --beside options, side by side.
         "random_warm_other": summarise(rnd, "warm*"),
         "cot_led_warm_other": summarise(led, "warm*"),

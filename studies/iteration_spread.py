@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from benchmark_inner import (
     add_metabolic_argument,
+    checked_speed_and_json,
     cot_led_draws,
     ipopt_options,
     refuse_bad_options,
@@ -40,7 +41,6 @@ from provenance import git_commit, header, write_summary
 from records import table3_weights
 
 from solver import guess as guesses
-from solver.bounds import check_speed
 from solver.criteria import validate_weights
 from solver.problem import Guess, ProblemConfig, get_problem, solve
 from tuner.inner import targets
@@ -122,16 +122,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--cot-led: vector numbers ≥ 0, each once, got {args.cot_led}")
     if args.mesh < 2:
         parser.error(f"--mesh: at least 2 intervals, got {args.mesh}")
-    try:
-        speed = check_speed(args.speed)
-    except ValueError as exc:
-        parser.error(f"--speed: {exc}")
+    speed = checked_speed_and_json(parser, args)
     try:
         ipopt = ipopt_options(args.ipopt)
     except ValueError as exc:
         parser.error(str(exc))
-    if args.json and (Path(args.json).is_dir() or not Path(args.json).parent.is_dir()):
-        parser.error(f"--json: {args.json} is a folder or its folder does not exist")
     commit = git_commit()
     problem = get_problem(
         ProblemConfig(intervals=args.mesh, metabolic_model=args.metabolic, ipopt_options=ipopt)

@@ -19,7 +19,8 @@ start's barrier rule before adaptive μ), right after the same μ without them. 
 ``--gait`` each start is also solved from the source's gait without its multipliers,
 as the tuner solves a ``gait`` start (the cold strategy and budget from that point);
 its first attempt is a cold one, so the summary then compares the totals too (every
-attempt, the polish included). ``--limit N`` solves the first N starts only.
+attempt, the polish included). ``--limit N`` reads and solves the first N starts only
+(``skipped_trials`` then counts the trials before the last of them).
 Prints and records, per start, each variant's first attempt (iterations, status, wall
 time) and total; and the paired summary: by variant, how many starts converged; over the
 starts that converged under every variant, the median and mean first attempt and its
@@ -45,7 +46,7 @@ from typing import Any
 
 import numpy as np
 import optuna
-from benchmark_inner import ipopt_options
+from benchmark_inner import ipopt_options, without_multipliers
 from inertia import mu_option
 from optuna.artifacts.exceptions import ArtifactNotFound
 from provenance import git_commit, header, write_summary
@@ -123,7 +124,7 @@ def solved_again(
     its attempts and its wall times ``None`` (the error carries no others)."""
     start = guesses.from_solution(problem, gait)
     if not multipliers:
-        start = dataclasses.replace(start, lam_x=None, lam_g=None)
+        start = without_multipliers(start)
     try:
         s = solve(problem, weights, start, speed_m_s, mean, weight)
     except NonFiniteSolutionError as exc:
@@ -139,7 +140,7 @@ def solved_again(
     first = s.attempts[0]
     expected = "warm" if multipliers else "adaptive"
     if first.strategy != expected:
-        raise RuntimeError(f"expected a {expected} first attempt, IPOPT ran {first.strategy!r}")
+        raise RuntimeError(f"expected the {expected} first attempt, IPOPT ran {first.strategy!r}")
     return {
         "iterations": first.iterations,
         "status": first.status,
@@ -208,7 +209,11 @@ def main(argv: list[str] | None = None) -> int:
     context = build_context(definition, {k: 1.0 for k in definition.criteria})
     mean, weight = context.tracking_targets
     warm_config = budget_config(context, start="warm", wall_time_left_s=None)
-    gait_problem = get_problem(budget_config(context, start="gait", wall_time_left_s=None))
+    gait_problem = (
+        get_problem(budget_config(context, start="gait", wall_time_left_s=None))
+        if args.gait
+        else None
+    )
     sources = {c.source_trial: c for c in storage.candidates(study, context.nlp)}
     # Each first μ alone, then with the --beside options: the pairs run side by side.
     variants: dict[str, tuple[tuple[str, str | float | int], ...]] = {}
@@ -223,6 +228,9 @@ def main(argv: list[str] | None = None) -> int:
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     starts, skipped = [], 0
     for trial in sorted(complete, key=lambda t: t.number):
+        if len(starts) == args.limit:
+            # Trials past the limit are neither read nor counted as skipped.
+            break
         attrs = trial.user_attrs
         source = attrs.get("warm_start/source_trial")
         candidate = None if source is None else sources.get(int(source))
@@ -242,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         starts.append((trial, int(source), gait, warm_attempt))
     rows: list[dict[str, Any]] = []
-    for trial, source, gait, warm_attempt in starts[: args.limit]:
+    for trial, source, gait, warm_attempt in starts:
         weights = storage.prefixed(trial.user_attrs, "solver_weight/")
         row: dict[str, Any] = {
             "trial": trial.number,
@@ -255,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
             options = (*warm_config.ipopt_options, *extra)
             problem = get_problem(dataclasses.replace(warm_config, ipopt_options=options))
             row[label] = solved_again(problem, weights, gait, context.speed_m_s, mean, weight)
-        if args.gait:
+        if gait_problem is not None:
             row["gait start"] = solved_again(
                 gait_problem, weights, gait, context.speed_m_s, mean, weight, multipliers=False
             )

@@ -544,7 +544,7 @@ def test_iteration_spread_perturbs_every_entry_by_its_own_seed_and_refuses_bad_i
 
 def test_ringing_index_by_hand_and_acceleration_chatter_refuses_bad_input() -> None:
     sys.path.insert(0, str(ROOT / "studies"))
-    from acceleration_chatter import accelerations, ringing_index
+    from acceleration_chatter import accelerations, ringing_index, sign_change_share
 
     assert ringing_index(np.array([3.0, -3.0] * 10)) == pytest.approx(1.0)
     assert ringing_index(np.linspace(-2.0, 5.0, 17)) == pytest.approx(0.0, abs=1e-12)
@@ -553,8 +553,18 @@ def test_ringing_index_by_hand_and_acceleration_chatter_refuses_bad_input() -> N
     # |cos|; exactly sin(h ω / 2) for the means over all the points, within the ends).
     h, omega = 0.01, 2 * np.pi
     assert ringing_index(np.sin(omega * np.arange(0.0, 3.0, h))) == pytest.approx(
-        h * omega / 2, rel=2e-2
+        h * omega / 2, rel=1e-2
     )
+    # Uncorrelated noise: Δv and Δ²v have variances 2σ² and 6σ², so the index is √3/2; the
+    # middle of three independent values is their extreme with probability 2/3.
+    noise = np.random.default_rng(3).standard_normal(200_000)
+    assert ringing_index(noise) == pytest.approx(np.sqrt(3) / 2, rel=1e-2)
+    assert sign_change_share(noise) == pytest.approx(2 / 3, rel=1e-2)
+    assert sign_change_share(np.array([3.0, -3.0] * 10)) == 1.0
+    assert sign_change_share(np.linspace(-2.0, 5.0, 17)) == 0.0
+    # A sine over 3 periods changes direction 6 times in its 298 pairs of changes.
+    assert sign_change_share(np.sin(omega * np.arange(0.0, 3.0, h) + 0.1)) == 6 / 298
+    assert np.isnan(sign_change_share(np.array([1.0, 2.0])))
     controls = np.arange(12.0).reshape(3, 4)
     rows = accelerations(controls, ("e:soleus_r", "qddot:hip", "qddot:knee"))
     assert list(rows) == ["hip", "knee"]

@@ -344,11 +344,17 @@ def add_metabolic_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def checked_speed_and_json(parser: argparse.ArgumentParser, args: argparse.Namespace) -> float:
-    """The ``--speed`` [m/s] the solver takes; a speed it refuses, or a ``--json`` that is a
-    folder or in a missing one, refused with one line and argparse's exit code."""
+def checked_json(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse a ``--json`` that is a folder or in a missing one, with one line and
+    argparse's exit code, before any solve (not after a long run, losing it)."""
     if args.json and (Path(args.json).is_dir() or not Path(args.json).parent.is_dir()):
         parser.error(f"--json: {args.json} is a folder or its folder does not exist")
+
+
+def checked_speed_and_json(parser: argparse.ArgumentParser, args: argparse.Namespace) -> float:
+    """The ``--speed`` [m/s] the solver takes; a speed it refuses, or a bad ``--json``
+    (:func:`checked_json`), refused with one line and argparse's exit code."""
+    checked_json(parser, args)
     try:
         return check_speed(args.speed)
     except ValueError as exc:
@@ -422,6 +428,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         parser.error(str(exc))
 
+    speed = checked_speed_and_json(parser, args)
     commit = git_commit()
     if args.only_moco:
         result = {**header(commit), "mesh": args.mesh, "moco": moco_comparison(args.mesh)}
@@ -429,10 +436,6 @@ def main(argv: list[str] | None = None) -> int:
         if args.json:
             write_summary(Path(args.json), result)
         return 0
-    try:
-        speed = check_speed(args.speed)
-    except ValueError as exc:
-        parser.error(f"--speed: {exc}")
     normative = load_normative()
     t0 = time.perf_counter()
     problem = get_problem(

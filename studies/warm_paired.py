@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 import optuna
-from benchmark_inner import ipopt_options, without_multipliers
+from benchmark_inner import checked_json, ipopt_options, without_multipliers
 from inertia import mu_option
 from optuna.artifacts.exceptions import ArtifactNotFound
 from provenance import git_commit, header, write_summary
@@ -185,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.limit is not None and args.limit < 1:
         parser.error(f"--limit: at least 1 start, got {args.limit}")
+    checked_json(parser, args)
     first_mus = mu_option(parser, args.mu)
     try:
         beside = ipopt_options(args.beside, "--beside")

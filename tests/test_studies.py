@@ -467,8 +467,15 @@ def test_warm_paired_refuses_a_missing_storage_and_a_bad_mu(tmp_path: Path) -> N
         (("--storage", missing, "--beside", "mu_max"), "--beside wants NAME=VALUE"),
         (("--storage", missing, "--beside", "mu_init=3e-7"), "--beside: each option once"),
         (("--storage", missing, "--limit", "0"), "--limit: at least 1 start"),
+        (("--storage", missing, "--json", str(tmp_path / "no" / "s.json")), "--json: "),
     ):
         assert_refused("warm_paired.py", args, message)
+    # The benchmark refuses a --json it could not write before its long run, not after.
+    for args, message in (
+        (("--json", str(ROOT / "studies")), "--json: "),
+        (("--speed", "0"), "--speed: "),
+    ):
+        assert_refused("benchmark_inner.py", args, message)
     assert not (tmp_path / "typo.db").exists(), "no storage is created"
 
 

@@ -107,11 +107,17 @@ def gait_constraints(
     xt, ut = layout.state_matrix(w), layout.control_matrix(w)
     nc = len(model.muscles) + len(model.actuators)
     tx = model.coordinate_index("pelvis_tx")
-    px, pu = mirror_matrices(model)
+    px, pu = mirror_matrices(model, epigraph=bool(layout.epigraph_rows))
     shift = ca.SX.zeros(layout.n_x)
     speed = layout.speed(w, p[layout.speed_parameter])
     shift[tx] = speed * layout.duration(w) / x_scale[tx]
     epigraph_muscles = model.muscle_names if layout.epigraph_rows else ()
+    # Where the first point carries no quadrature weight (Radau IIA), nothing prices its
+    # slacks: they are tied to the last point's instead of floored, since floors there
+    # would repeat the last point's and make the Jacobian rank-deficient.
+    tied = bool(epigraph_muscles) and transcription.quadrature[0] == 0.0
+    floors = part("epigraph")[:, 1:] if tied else part("epigraph")
+    rows = layout.epigraph_rows
     return stack(
         [
             # Collocation defects in the states' scales (ψ holds T·ẋ / scale).
@@ -158,13 +164,27 @@ def gait_constraints(
                 0.0,
                 0.0,
             ),
+            # Right before the floors: the epigraph's rows are one slice of g.
+            *(
+                [
+                    (
+                        "periodic_slacks",
+                        tuple(layout.control_names[r] for r in rows),
+                        ut[rows, -1] - ca.mtimes(ca.DM(pu[np.ix_(rows, rows)]), ut[rows, 0]),
+                        0.0,
+                        0.0,
+                    )
+                ]
+                if tied
+                else []
+            ),
             # An epigraph cot: each muscle's slack is at least its two floors, E and
             # m · 1 W/kg + Ẇ (and 0, its bound), in the slacks' scale.
             (
                 "epigraph",
                 tuple(f"epigraph_total:{m}" for m in epigraph_muscles)
                 + tuple(f"epigraph_heat:{m}" for m in epigraph_muscles),
-                part("epigraph"),
+                floors,
                 0.0,
                 np.inf,
             ),

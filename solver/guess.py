@@ -117,9 +117,21 @@ def from_kinematics(
     qdot_full[tx] = speed_m_s
     qddot_full = _periodic_derivative(qdot_full, dt)
     n = len(tau)
-    return _resting_muscles(
-        problem, q_full[:, :n], qdot_full[:, :n], qddot_full[:, :n], T, speed_m_s
-    )
+    if _uniform(tau):
+        q, qdot, qddot = q_full[:, :n], qdot_full[:, :n], qddot_full[:, :n]
+    else:
+        # The cycle's phase at the points (Radau IIA's stages are not evenly spaced).
+        q, qdot, qddot = (
+            np.array([np.interp(tau / 2, phase_full, row) for row in values])
+            for values in (q_full, qdot_full, qddot_full)
+        )
+    return _resting_muscles(problem, q, qdot, qddot, T, speed_m_s)
+
+
+def _uniform(tau: np.ndarray) -> bool:
+    """Whether the points' normalised times are evenly spaced (they then keep the grid's
+    own values, to the bit)."""
+    return bool(np.allclose(np.diff(tau), tau[1] - tau[0]))
 
 
 def _resting_muscles(
@@ -451,7 +463,7 @@ def from_reference(
         ]
     )
     q[tx] = speed_m_s * duration * tau
-    dt = duration * (tau[1] - tau[0])
+    dt = duration * (tau[1] - tau[0]) if _uniform(tau) else duration * tau
     qdot = np.gradient(q, dt, axis=1)
     qdot[tx] = speed_m_s
     qddot = np.gradient(qdot, dt, axis=1)

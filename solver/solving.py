@@ -229,15 +229,15 @@ def _attempt(
 
 def _inert_epigraph(problem: BuiltProblem, args: dict[str, Any]) -> dict[str, Any]:
     """Solver arguments for an epigraph ``cot`` that does not weigh: nothing would
-    determine its slacks, so they are fixed at 0 and their floor rows freed (bounds
-    −∞…∞): the NLP is the one without the epigraph, plus inert rows."""
+    determine its slacks, so they are fixed at 0 and their rows freed (bounds −∞…∞): the
+    NLP is the one without the epigraph, plus inert rows."""
     slacks = problem.layout.epigraph_indices()
     lbx, ubx, x0 = (np.array(args[key], float) for key in ("lbx", "ubx", "x0"))
     lbx[slacks] = ubx[slacks] = x0[slacks] = 0.0
     rows = epigraph_constraints(problem)
-    lbg = np.array(args["lbg"], float)
-    lbg[rows] = -np.inf
-    inert = {**args, "lbx": lbx, "ubx": ubx, "x0": x0, "lbg": lbg}
+    lbg, ubg = np.array(args["lbg"], float), np.array(args["ubg"], float)
+    lbg[rows], ubg[rows] = -np.inf, np.inf
+    inert = {**args, "lbx": lbx, "ubx": ubx, "x0": x0, "lbg": lbg, "ubg": ubg}
     # A warm start from a solve where cot weighed: free rows and fixed slacks carry no
     # multipliers.
     if "lam_g0" in args:
@@ -258,9 +258,12 @@ def without_epigraph_multipliers(
 
 
 def epigraph_constraints(problem: BuiltProblem) -> slice:
-    """Where an epigraph ``cot``'s floor rows sit in g (empty without an epigraph)."""
-    block = next((b for b in problem.blocks if b.name == "epigraph"), None)
-    return slice(0, 0) if block is None else slice(block.start, block.start + block.size)
+    """Where an epigraph ``cot``'s rows sit in g: its floor rows, after the slacks' tie
+    to the last point where there is one (empty without an epigraph)."""
+    blocks = [b for b in problem.blocks if b.name in ("periodic_slacks", "epigraph")]
+    if not blocks:
+        return slice(0, 0)
+    return slice(blocks[0].start, blocks[-1].start + blocks[-1].size)
 
 
 def epigraph_weighs(problem: BuiltProblem, weights: dict[str, float]) -> bool:

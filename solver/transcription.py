@@ -1,4 +1,4 @@
-"""Direct-collocation transcriptions: trapezoidal and Hermite–Simpson.
+"""Direct-collocation transcriptions: trapezoidal, Hermite–Simpson and Radau IIA.
 
 A transcription fixes where the variables live on the normalised time τ = t/T ∈ [0, 1]
 (its *points*), the collocation defects that tie consecutive points together, and the
@@ -13,6 +13,14 @@ matrix with one column per point.
   midpoints (2N + 1); defects x_m − (x_k + x_{k+1})/2 − h/8 (f_k − f_{k+1}) and
   x_{k+1} − x_k − h/6 (f_k + 4 f_m + f_{k+1}); Simpson quadrature. Fourth-order in the
   states, third-order in the defect.
+- ``radau2``, ``radau3`` (Radau IIA collocation with s = 2 or 3 stages, Hairer & Wanner
+  1996 §IV.5; Falisse et al. 2019, J R Soc Interface, used s = 3 for gait): points at the
+  nodes and at each interval's stages τ_k + c_i h (sN + 1); defects
+  x_{k,i} − x_k − h Σ_j A_ij f_{k,j}; quadrature h Σ_i b_i f_{k,i} (b the last row of A,
+  so the first point weighs nothing). Order 2s − 1 at the nodes. Unlike the two above
+  (Lobatto IIIA methods) they are L-stable: a stiff mode, such as the foot's contact, is
+  damped within an interval instead of flipping sign (trapezoidal) or persisting
+  (Hermite–Simpson) from one interval to the next.
 
 The mesh is uniform unless its nodes are given (normalised times from 0 to 1), for
 example by :func:`refined_nodes`, which spreads a solution's local error evenly over the
@@ -27,11 +35,28 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-SCHEMES = ("trapezoidal", "hermite_simpson")
+_R6 = float(np.sqrt(6.0))
+#: Radau IIA collocation (Hairer & Wanner 1996, *Solving Ordinary Differential Equations
+#: II*, Springer, §IV.5, Table 5.5): the stages' normalised times c within an interval
+#: (the last at its end node) and the coefficients A with x_i = x_k + h Σ_j A_ij f_j.
+RADAU = {
+    "radau2": ((1 / 3, 1.0), ((5 / 12, -1 / 12), (3 / 4, 1 / 4))),
+    "radau3": (
+        ((4 - _R6) / 10, (4 + _R6) / 10, 1.0),
+        (
+            ((88 - 7 * _R6) / 360, (296 - 169 * _R6) / 1800, (-2 + 3 * _R6) / 225),
+            ((296 + 169 * _R6) / 1800, (88 + 7 * _R6) / 360, (-2 - 3 * _R6) / 225),
+            ((16 - _R6) / 36, (16 + _R6) / 36, 1 / 9),
+        ),
+    ),
+}
+SCHEMES = ("trapezoidal", "hermite_simpson", *RADAU)
 
 
 #: Local error order of each scheme: an interval of width h errs by O(h^(p+1)).
-LOCAL_ORDER = {"trapezoidal": 2, "hermite_simpson": 4}
+LOCAL_ORDER = {"trapezoidal": 2, "hermite_simpson": 4} | {
+    k: 2 * len(c) - 1 for k, (c, _) in RADAU.items()
+}
 
 
 @dataclass(frozen=True)
@@ -75,9 +100,17 @@ class Transcription:
         return np.diff(self.node_tau)
 
     @property
+    def stages(self) -> tuple[float, ...]:
+        """Normalised times of an interval's points after its first node (the last is its
+        end node)."""
+        if self.scheme in RADAU:
+            return RADAU[self.scheme][0]
+        return (1.0,) if self.scheme == "trapezoidal" else (0.5, 1.0)
+
+    @property
     def n_points(self) -> int:
         """Number of points carrying variables."""
-        return self.intervals + 1 if self.scheme == "trapezoidal" else 2 * self.intervals + 1
+        return len(self.stages) * self.intervals + 1
 
     @property
     def tau(self) -> np.ndarray:
@@ -85,16 +118,15 @@ class Transcription:
         nodes = self.node_tau
         if self.scheme == "trapezoidal":
             return nodes
-        out = np.empty(self.n_points)
-        out[::2] = nodes
-        out[1::2] = (nodes[:-1] + nodes[1:]) / 2
+        inner = nodes[:-1, None] + np.outer(self.widths, self.stages)
+        out = np.concatenate([[0.0], inner.ravel()])
+        out[self.mesh_points] = nodes
         return out
 
     @property
     def mesh_points(self) -> np.ndarray:
         """Indices of the mesh nodes among the points."""
-        step = 1 if self.scheme == "trapezoidal" else 2
-        return np.arange(0, self.n_points, step)
+        return np.arange(0, self.n_points, len(self.stages))
 
     @property
     def quadrature(self) -> np.ndarray:
@@ -104,6 +136,11 @@ class Transcription:
         if self.scheme == "trapezoidal":
             w[:-1] += h / 2
             w[1:] += h / 2
+            return w
+        if self.scheme in RADAU:
+            s = len(self.stages)
+            for i, b in enumerate(RADAU[self.scheme][1][-1]):
+                w[1 + i :: s] += h * b
             return w
         w[:-1:2] += h / 6
         w[1::2] += 4 * h / 6
@@ -129,6 +166,16 @@ class Transcription:
 
         if self.scheme == "trapezoidal":
             return x[:, 1:] - x[:, :-1] - times_h(f[:, 1:] + f[:, :-1]) / 2
+        if self.scheme in RADAU:
+            s, a = len(self.stages), RADAU[self.scheme][1]
+            start = x[:, 0:-1:s]
+            blocks = [
+                x[:, 1 + i :: s]
+                - start
+                - times_h(sum(a[i][j] * f[:, 1 + j :: s] for j in range(s)))
+                for i in range(s)
+            ]
+            return np.hstack(blocks) if numeric else ca.horzcat(*blocks)
         i, m, j = slice(0, -1, 2), slice(1, None, 2), slice(2, None, 2)
         mid = x[:, m] - (x[:, i] + x[:, j]) / 2 - times_h(f[:, i] - f[:, j]) / 8
         simpson = x[:, j] - x[:, i] - times_h(f[:, i] + 4 * f[:, m] + f[:, j]) / 6

@@ -79,26 +79,20 @@ def forward_dynamics_function(problem: BuiltProblem) -> ca.Function:
 
 
 def _control_interpolation(
-    scheme: str, t: np.ndarray, controls: np.ndarray
+    t: np.ndarray, mesh: np.ndarray, controls: np.ndarray
 ) -> Callable[[float], np.ndarray]:
-    """u(t) between the points as ``scheme`` assumes it (see :func:`validate`)."""
-    if scheme == "trapezoidal":
-        return lambda time: np.array([np.interp(time, t, row) for row in controls])
-    nodes = t[::2]
+    """u(t) between the points as the scheme assumes it (see :func:`validate`): the
+    polynomial through each interval's points (``mesh`` indexes its nodes among them)."""
 
-    def quadratic(time: float) -> np.ndarray:
-        k = min(max(int(np.searchsorted(nodes, time, side="right")) - 1, 0), nodes.size - 2)
-        t0, tm, t1 = t[2 * k], t[2 * k + 1], t[2 * k + 2]
+    def within(time: float) -> np.ndarray:
+        k = min(max(int(np.searchsorted(t[mesh], time, side="right")) - 1, 0), mesh.size - 2)
+        ts = t[mesh[k] : mesh[k + 1] + 1]
         basis = np.array(
-            [
-                (time - tm) * (time - t1) / ((t0 - tm) * (t0 - t1)),
-                (time - t0) * (time - t1) / ((tm - t0) * (tm - t1)),
-                (time - t0) * (time - tm) / ((t1 - t0) * (t1 - tm)),
-            ]
+            [np.prod([(time - o) / (ti - o) for o in np.delete(ts, i)]) for i, ti in enumerate(ts)]
         )
-        return np.asarray(controls[:, 2 * k : 2 * k + 3] @ basis)
+        return np.asarray(controls[:, mesh[k] : mesh[k + 1] + 1] @ basis)
 
-    return quadratic
+    return within
 
 
 def validate(
@@ -107,8 +101,9 @@ def validate(
     """Integrate ``solution``'s controls from its initial state; compare end states.
 
     Controls are interpolated as each scheme assumes them between its points (Kelly
-    2017, SIAM Review 59(4) §3–4): linearly for the trapezoidal scheme, quadratically
-    through node, midpoint and node for Hermite–Simpson. Integrator: SciPy's Radau
+    2017, SIAM Review 59(4) §3–4): by the polynomial through each interval's points,
+    linearly for the trapezoidal scheme, quadratically through node, midpoint and node for
+    Hermite–Simpson, and through the node and the stages for Radau IIA. Integrator: SciPy's Radau
     (implicit, variable step) for the stiff contact.
     """
     lay = node_layout(problem.model)
@@ -118,7 +113,8 @@ def validate(
     controls = u[: nm + na]
     fwd = forward_dynamics_function(problem)
 
-    interpolate = _control_interpolation(problem.transcription.scheme, t, controls)
+    mesh = problem.transcription.mesh_points
+    interpolate = _control_interpolation(t, mesh, controls)
 
     def rhs(time: float, state: np.ndarray) -> np.ndarray:
         return np.asarray(fwd(state, interpolate(time))).ravel()
@@ -131,7 +127,6 @@ def validate(
 
     end, steps = integrate(0.0, duration, x[:, 0])
     diff = np.abs(end - x[:, -1])
-    mesh = problem.transcription.mesh_points
     local = np.array(
         [
             np.abs(integrate(t[i], t[j], x[:, i])[0] - x[:, j]).mean()

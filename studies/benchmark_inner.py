@@ -73,6 +73,7 @@ from solver.problem import (
 )
 from solver.solution import GaitSolution
 from solver.solving import epigraph_floor, takes_multipliers
+from solver.transcription import SCHEMES
 from tuner.inner import targets
 from tuner.normative import load_normative
 
@@ -334,6 +335,16 @@ def moco_comparison(mesh: int) -> dict[str, Any]:
     return result
 
 
+def add_scheme_argument(parser: argparse.ArgumentParser) -> None:
+    """``--scheme``: the transcription, the solver's default unless given."""
+    parser.add_argument(
+        "--scheme",
+        default=ProblemConfig().scheme,
+        choices=SCHEMES,
+        help="the transcription (default: %(default)s)",
+    )
+
+
 def add_metabolic_argument(parser: argparse.ArgumentParser) -> None:
     """``--metabolic``: ``cot``'s metabolic model, the solver's default unless given."""
     parser.add_argument(
@@ -366,7 +377,7 @@ def main(argv: list[str] | None = None) -> int:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--mesh", type=int, default=50)
-    parser.add_argument("--scheme", default="trapezoidal")
+    add_scheme_argument(parser)
     parser.add_argument("--vectors", type=int, default=20)
     parser.add_argument("--cot-led", type=int, default=10, help="cot-led weight vectors")
     parser.add_argument("--seed", type=int, default=0)

@@ -17,6 +17,7 @@ draws them, normalised by the same unperturbed ``cot`` walk).
         --json studies/results/iteration_spread.json
     python studies/iteration_spread.py --starts 16 --ipopt mumps_pivtol=1e-4 --json FILE
     python studies/iteration_spread.py --starts 3 --cot-led 17 --json FILE
+    python studies/iteration_spread.py --starts 16 --mesh 25 --scheme radau2 --json FILE
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from typing import Any
 import numpy as np
 from benchmark_inner import (
     add_metabolic_argument,
+    add_scheme_argument,
     checked_speed_and_json,
     cot_led_draws,
     ipopt_options,
@@ -92,6 +94,7 @@ def main(argv: list[str] | None = None) -> int:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--mesh", type=int, default=50, help="mesh intervals")
+    add_scheme_argument(parser)
     parser.add_argument("--speed", type=float, default=1.2, help="imposed speed [m/s]")
     parser.add_argument("--starts", type=int, default=16, help="perturbed starts per vector")
     parser.add_argument("--eps", type=float, default=1e-6, help="relative size ε of a perturbation")
@@ -129,7 +132,12 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(exc))
     commit = git_commit()
     problem = get_problem(
-        ProblemConfig(intervals=args.mesh, metabolic_model=args.metabolic, ipopt_options=ipopt)
+        ProblemConfig(
+            intervals=args.mesh,
+            scheme=args.scheme,
+            metabolic_model=args.metabolic,
+            ipopt_options=ipopt,
+        )
     )
     refuse_bad_options(parser, problem, "--ipopt")
     target = targets(problem, load_normative())
@@ -172,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     summary = {
         **header(commit),
         "mesh": args.mesh,
+        "scheme": args.scheme,
         "speed_m_s": speed,
         "metabolic_model": args.metabolic,
         "eps": args.eps,

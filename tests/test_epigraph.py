@@ -317,3 +317,49 @@ def test_a_trial_whose_epigraph_fails_solves_the_smoothed_counterpart(
     # Where cot is not an epigraph there is nothing to fall back to.
     plain = parse_definition({**definition.model_dump(mode="json"), "metabolic_model": PLAIN})
     assert objective.build_context(plain, {}).fallback is None
+
+
+@pytest.fixture(scope="module")
+def radau() -> BuiltProblem:
+    return get_problem(ProblemConfig(intervals=5, scheme="radau2", metabolic_model=EPIGRAPH))
+
+
+def test_radau_ties_the_first_points_slacks_to_the_last_ones(radau: BuiltProblem) -> None:
+    # Radau IIA's first point weighs nothing in the quadrature: its slacks are tied to the
+    # last point's (mirrored) instead of floored.
+    assert radau.transcription.quadrature[0] == 0.0
+    nm = len(radau.model.muscle_names)
+    tie = next(b for b in radau.blocks if b.name == "periodic_slacks")
+    floors = next(b for b in radau.blocks if b.name == "epigraph")
+    assert tie.rows == tuple(f"epi:{m}" for m in radau.model.muscle_names) and tie.points == 1
+    assert floors.points == radau.n_points - 1 and floors.start == tie.start + nm
+    rows = epigraph_constraints(radau)
+    assert (rows.start, rows.stop) == (tie.start, floors.start + floors.size)
+    assert np.all(radau.lbg[tie.start : tie.start + nm] == 0.0)
+    assert np.all(radau.ubg[tie.start : tie.start + nm] == 0.0)
+    # Schemes whose first point weighs keep its floors and have no tie.
+    assert not any(
+        b.name == "periodic_slacks"
+        for b in get_problem(ProblemConfig(intervals=5, metabolic_model=EPIGRAPH)).blocks
+    )
+
+
+def test_radau_assembled_derivatives_equal_whole_nlp_ad(radau: BuiltProblem) -> None:
+    refs, ours, _, _ = whole_nlp_ad_and_ours(radau, 3)
+    for name, ref, got in zip(("gradient", "Jacobian", "Hessian"), refs, ours, strict=True):
+        ref_a, got_a = ca.densify(ca.DM(ref)).full(), ca.densify(ca.DM(got)).full()
+        assert np.abs(ref_a - got_a).max() <= 1e-12 * max(1.0, np.abs(ref_a).max()), name
+
+
+def test_radau_puts_every_slack_on_its_floors_maximum_the_first_points_too(
+    radau: BuiltProblem,
+) -> None:
+    sol = solve(radau, {"cot": 1.0}, guesses.from_reference(radau, SPEED), SPEED)
+    assert sol.success, sol.diagnosis()
+    _, _, x, u = radau.unpack(sol.variables, SPEED)
+    gap = np.abs(u[radau.layout.epigraph_rows] - epigraph_floor(radau, x, u))
+    assert gap.max() < 0.02 and gap[:, 0].max() < 0.02  # W
+    # Without cot the slacks rest at 0 and their tie is freed with the floors.
+    other = solve(radau, {"muscle_activity": 1.0}, guesses.from_reference(radau, SPEED), SPEED)
+    assert other.success, other.diagnosis()
+    assert np.all(radau.unpack(other.variables, SPEED)[3][radau.layout.epigraph_rows] == 0.0)

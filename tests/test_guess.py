@@ -143,3 +143,14 @@ def test_unconverged_and_other_problems_are_passed_over() -> None:
     only = r"none of the 1 converged gaits is of this problem's model .* and NLP"
     with pytest.raises(ValueError, match=only):
         guesses.closest_solution([failed, finer], NEW, problem=problem)
+
+
+def test_a_kinematics_guess_sits_at_radau_stages_uneven_times() -> None:
+    # Radau IIA's stages are not evenly spaced: a curve linear in the cycle's phase must
+    # come out at each point's own phase, τ/2 of the cycle (the half cycle's first half).
+    problem = get_problem(ProblemConfig(intervals=3, scheme="radau2"))
+    guess = guesses.from_kinematics(problem, {"hip_flexion_r": 0.2 * np.linspace(0, 1, 101)}, 1.2)
+    hip = problem.model.coordinate_index("hip_flexion_r")
+    tau = problem.transcription.tau
+    assert not np.allclose(np.diff(tau), tau[1])
+    np.testing.assert_allclose(guess.states[hip], 0.2 * tau / 2, atol=1e-12)

@@ -10,6 +10,10 @@ import pytest
 
 from solver.transcription import Transcription, refined_nodes
 
+# The schemes' orders of accuracy at the nodes: 2 and 4 (Betts 2010 §4.6), 2s − 1 for
+# s-stage Radau IIA (Hairer & Wanner 1996, Table 5.5).
+ORDERS = [("trapezoidal", 2), ("hermite_simpson", 4), ("radau2", 3), ("radau3", 5)]
+
 
 def graded(intervals: int) -> tuple[float, ...]:
     """Nodes crowded towards τ = 0: τ_k = (k/N)^1.5 (a smooth, non-uniform mesh)."""
@@ -35,7 +39,7 @@ def solve_oscillator(
 
 
 @pytest.mark.parametrize("mesh", ["uniform", "graded"])
-@pytest.mark.parametrize(("scheme", "order"), [("trapezoidal", 2), ("hermite_simpson", 4)])
+@pytest.mark.parametrize(("scheme", "order"), ORDERS)
 def test_observed_order_of_accuracy(scheme: str, order: int, mesh: str) -> None:
     errors = []
     for n in (8, 16, 32):
@@ -46,14 +50,45 @@ def test_observed_order_of_accuracy(scheme: str, order: int, mesh: str) -> None:
 
 
 @pytest.mark.parametrize("mesh", ["uniform", "graded"])
-@pytest.mark.parametrize(("scheme", "order"), [("trapezoidal", 2), ("hermite_simpson", 4)])
+@pytest.mark.parametrize(("scheme", "order"), ORDERS)
 def test_quadrature_order(scheme: str, order: int, mesh: str) -> None:
     errs = []
     for n in (8, 16):
         tr = Transcription(scheme, n, graded(n) if mesh == "graded" else None)
-        t = tr.tau * math.pi
-        errs.append(abs(math.pi * float(np.sin(t) @ tr.quadrature) - 2.0))
+        # eᵗ, not a function whose ends cancel the one-sided rules' errors.
+        errs.append(abs(float(np.exp(tr.tau) @ tr.quadrature) - (math.e - 1.0)))
     assert math.log2(errs[0] / errs[1]) == pytest.approx(order, abs=0.2)
+
+
+def stability_function(scheme: str, z: float) -> float:
+    """x₁/x₀ over one interval of x' = λx with z = λh, by the defects alone."""
+    tr = Transcription(scheme, 2)
+    # Two intervals of h = 1/2 at duration 2 z: each interval's z is λ·T·(1/2) with λ = 1.
+    x = ca.SX.sym("x", 1, tr.n_points)
+    g = ca.vertcat(ca.vec(tr.defects(x, x, 2 * z)), x[0, 0] - 1.0)
+    root = ca.rootfinder("r", "newton", ca.Function("g", [ca.vec(x)], [g]))
+    values = np.asarray(root(np.ones(tr.n_points))).ravel()
+    return float(values[tr.mesh_points[1]])
+
+
+@pytest.mark.parametrize("z", [-0.5, -3.0])
+def test_stability_functions_by_hand(z: float) -> None:
+    # Hairer & Wanner 1996 §IV.3 and Table 5.5: the trapezoidal rule's (1 + z/2)/(1 − z/2),
+    # two-stage Radau IIA's (1 + z/3)/(1 − 2z/3 + z²/6).
+    assert stability_function("trapezoidal", z) == pytest.approx((1 + z / 2) / (1 - z / 2))
+    assert stability_function("radau2", z) == pytest.approx(
+        (1 + z / 3) / (1 - 2 * z / 3 + z**2 / 6)
+    )
+
+
+def test_radau_damps_a_stiff_mode_the_trapezoidal_rule_flips() -> None:
+    # L-stability: R(z) → 0 as z → −∞ for Radau IIA, −1 for the trapezoidal rule (and +1 at
+    # Hermite–Simpson's nodes).
+    z = -1e6
+    assert stability_function("trapezoidal", z) == pytest.approx(-1.0, abs=1e-5)
+    assert stability_function("hermite_simpson", z) == pytest.approx(1.0, abs=1e-4)
+    for scheme in ("radau2", "radau3"):
+        assert abs(stability_function(scheme, z)) < 1e-5
 
 
 def test_points_and_weights() -> None:
@@ -83,6 +118,11 @@ def test_non_uniform_points_and_weights() -> None:
     np.testing.assert_allclose(tr.quadrature, [1 / 24, 1 / 6, 1 / 6, 1 / 2, 1 / 8])
     trap = Transcription("trapezoidal", 2, (0.0, 0.25, 1.0))
     np.testing.assert_allclose(trap.quadrature, [1 / 8, 1 / 2, 3 / 8])
+    # Two-stage Radau IIA: stages at h/3 and h, weights 3h/4 and h/4, none at the start.
+    radau = Transcription("radau2", 2, (0.0, 0.25, 1.0))
+    np.testing.assert_allclose(radau.tau, [0.0, 1 / 12, 0.25, 0.5, 1.0])
+    np.testing.assert_allclose(radau.quadrature, [0.0, 3 / 16, 1 / 16, 9 / 16, 3 / 16])
+    assert list(radau.mesh_points) == [0, 2, 4]
 
 
 def test_refined_nodes_equidistribute_the_local_error() -> None:

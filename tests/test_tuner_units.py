@@ -9,6 +9,7 @@ import socket
 import subprocess
 import sys
 from pathlib import Path
+from typing import get_args
 
 import numpy as np
 import optuna
@@ -18,12 +19,14 @@ from gaits import solution_of
 from solver.criteria import CRITERIA, TYPICAL
 from solver.model import BUILTIN_MODELS, model_file
 from solver.solution import STANDARD_GRAVITY, GaitCycle
+from solver.transcription import SCHEMES
 from tuner import space, storage
 from tuner.definition import CRITERIA as DEFINITION_CRITERIA
 from tuner.definition import (
     HEAD_STABILITY_CAVEAT,
     MODELS,
     DefinitionError,
+    ProblemDefinition,
     load_definition,
     parse_definition,
 )
@@ -51,6 +54,7 @@ seed: 7
 def test_definition_keys_are_the_solvers() -> None:
     assert DEFINITION_CRITERIA == CRITERIA
     assert MODELS == tuple(BUILTIN_MODELS)
+    assert get_args(ProblemDefinition.model_fields["scheme"].annotation) == SCHEMES
     for name in MODELS:
         assert model_file(name).is_file()
 

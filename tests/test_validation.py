@@ -10,7 +10,8 @@ import pytest
 
 from solver import guess as guesses
 from solver.problem import ProblemConfig, get_problem, solve
-from solver.validation import forward_dynamics_function, validate
+from solver.transcription import Transcription
+from solver.validation import _control_interpolation, forward_dynamics_function, validate
 from tuner.cli import main
 
 
@@ -29,6 +30,22 @@ def test_forward_dynamics_zero_the_inverse_dynamics_residual() -> None:
         out = problem.node(q=q, qdot=qdot, qddot=xdot[nq : 2 * nq], a=a, e=u[:nm], tau_act=u[nm:])
         assert np.abs(np.asarray(out["residual"])).max() < 1e-6
         np.testing.assert_allclose(xdot[2 * nq :], np.asarray(out["adot"]).ravel(), rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("scheme", "degree"), [("trapezoidal", 1), ("hermite_simpson", 2), ("radau2", 2), ("radau3", 3)]
+)
+def test_controls_between_points_are_each_intervals_polynomial(scheme: str, degree: int) -> None:
+    # Through an interval's s + 1 points a polynomial of degree s is reproduced exactly; the
+    # next degree is not (the interpolant is piecewise, not one polynomial).
+    tr = Transcription(scheme, 3, (0.0, 0.2, 0.7, 1.0))
+    t = tr.tau * 0.6
+    powers = np.vstack([t**degree, t ** (degree + 1)])
+    within = _control_interpolation(t, tr.mesh_points, powers)
+    for time in (0.01, 0.2, 0.33, 0.41, 0.59):
+        got = within(time)
+        assert got[0] == pytest.approx(time**degree, rel=1e-12)
+        assert got[1] != pytest.approx(time ** (degree + 1), rel=1e-6)
 
 
 @pytest.mark.slow

@@ -146,7 +146,9 @@ def build_parser() -> argparse.ArgumentParser:
     sol = commands.add_parser("solve", help="predict a gait for one set of weights")
     sol.add_argument("--weights", default="cot=1", help="criterion=weight,… (default cot=1)")
     sol.add_argument("--mesh", type=int, default=50, help="mesh intervals (default 50)")
-    sol.add_argument("--scheme", default="trapezoidal", help="trapezoidal | hermite_simpson")
+    sol.add_argument(
+        "--scheme", default="trapezoidal", help="trapezoidal | hermite_simpson | radau2 | radau3"
+    )
     sol.add_argument("--speed", default="1.2", help="imposed speed [m/s] or 'free'")
     sol.add_argument(
         "--guess", default="reference", help="reference | normative | tracking | SOLUTION.npz"
@@ -170,7 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument(
         "--scheme",
         default="trapezoidal,hermite_simpson",
-        help="schemes, comma-separated (trapezoidal, hermite_simpson)",
+        help="schemes, comma-separated (trapezoidal, hermite_simpson, radau2, radau3)",
     )
     val.add_argument("--speed", type=float, default=1.2, help="imposed speed [m/s]")
     # Tighter than a solve's default (1e-4), so that the difference measures the

@@ -156,7 +156,7 @@ class ProblemDefinition(BaseModel):
     tracking_normative: str | None = None
     speed: float | Literal["free"] | None = None
     mesh: int = Field(default=50, ge=MESH_LIMITS[0], le=MESH_LIMITS[1])
-    scheme: Literal["trapezoidal", "hermite_simpson"] = "trapezoidal"
+    scheme: Literal["trapezoidal", "hermite_simpson", "radau2", "radau3"] = "trapezoidal"
     # cot's formulation (solver.metabolics): OpenSim's smoothed switches, or their exact
     # maximum as an epigraph (far faster where cot leads, slower elsewhere: README,
     # "Measured"), or the model Veerkamp et al. (2021) used, Umberger's, smoothed (checked

@@ -6,15 +6,21 @@ function tends to −1 for an ever stiffer mode: Hairer & Wanner 1996, *Solving 
 Differential Equations II*, Springer, §IV.3), so a stiff mode such as the foot's contact
 is not damped but flips sign from one point to the next. Hermite–Simpson (the three-stage
 Lobatto IIIA method) does not damp it either: its stability function tends to +1 at the
-mesh nodes. Solves ``cot`` alone cold from the reference walk with each ``--config
-SCHEME:INTERVALS`` and gives, per solve, the IPOPT iterations, the ``cot`` reached and,
-per coordinate, two measures of roughness over the points (:func:`ringing_index`, 1 for a
-pure alternation, √3/2 for uncorrelated noise, about 0 for a smooth curve;
-:func:`sign_change_share`, 1, 2/3 and about 0) and the largest |q̈| [rad/s², m/s² for
-the pelvis translations].
+mesh nodes. Radau IIA (``radau2``, ``radau3``) is L-stable: it damps such a mode.
+Solves ``cot`` alone cold from the reference walk with each ``--config SCHEME:INTERVALS``
+and gives, per solve, the IPOPT iterations, the ``cot`` reached, per coordinate two
+measures of roughness over the points (:func:`ringing_index`, 1 for a pure alternation,
+√3/2 for uncorrelated noise, about 0 for a smooth curve; :func:`sign_change_share`, 1,
+2/3 and about 0), the ringing index over the mesh nodes alone (evenly spaced for every
+scheme) and the largest |q̈| [rad/s², m/s² for the pelvis translations], and the
+transcription's error: the solution's controls integrated forward from its first state
+(:func:`solver.validation.validate`), the mean absolute end-state difference over the half
+cycle and per interval.
 
     python studies/acceleration_chatter.py --config trapezoidal:50 \\
         --config hermite_simpson:25 --json studies/results/acceleration_chatter.json
+    python studies/acceleration_chatter.py --config trapezoidal:50 --config radau2:25 \\
+        --config radau2:50 --config radau3:17 --json FILE
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from solver import guess as guesses
 from solver.criteria import validate_weights
 from solver.problem import ProblemConfig, get_problem, solve
 from solver.solving import NonFiniteSolutionError
+from solver.validation import validate
 from tuner.inner import targets
 from tuner.normative import load_normative
 
@@ -130,6 +137,11 @@ def main(argv: list[str] | None = None) -> int:
         qdd = accelerations(controls, problem.layout.control_names)
         ringing = {k: ringing_index(v) for k, v in qdd.items()}
         signs = {k: sign_change_share(v) for k, v in qdd.items()}
+        # At the nodes alone the spacing is even for every scheme (Radau IIA's stages are
+        # not: an even curve would read as rough over all its points).
+        nodes = problem.transcription.mesh_points
+        at_nodes = {k: ringing_index(v[nodes]) for k, v in qdd.items()}
+        check = validate(problem, s)
         rows.append(
             {
                 "scheme": config.scheme,
@@ -145,12 +157,19 @@ def main(argv: list[str] | None = None) -> int:
                 "sign_change_share": signs,
                 "median_sign_change_share": float(np.median(list(signs.values()))),
                 "max_abs_qddot": {k: float(np.max(np.abs(v))) for k, v in qdd.items()},
+                "node_ringing_index": at_nodes,
+                "median_node_ringing_index": float(np.median(list(at_nodes.values()))),
+                "end_state_difference": check.mean_abs_difference,
+                "end_state_difference_by_group": check.by_group,
+                "per_interval_difference": check.per_interval,
             }
         )
         print(
             f"{label}: {s.status}, {s.iterations} iterations, cot {s.criteria['cot']:.5f}; "
             f"ringing median {rows[-1]['median_ringing_index']:.2f}, sign changes median "
-            f"{rows[-1]['median_sign_change_share']:.2f}  "
+            f"{rows[-1]['median_sign_change_share']:.2f}, at the nodes "
+            f"{rows[-1]['median_node_ringing_index']:.2f}; forward integration: end state "
+            f"{check.mean_abs_difference:.3g}, per interval {check.per_interval:.3g}  "
             f"({time.perf_counter() - t0:.0f} s so far)",
             flush=True,
         )

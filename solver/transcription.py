@@ -118,9 +118,14 @@ class Transcription:
         nodes = self.node_tau
         if self.scheme == "trapezoidal":
             return nodes
-        inner = nodes[:-1, None] + np.outer(self.widths, self.stages)
-        out = np.concatenate([[0.0], inner.ravel()])
+        out = np.empty(self.n_points)
         out[self.mesh_points] = nodes
+        if self.scheme == "hermite_simpson":
+            out[1::2] = (nodes[:-1] + nodes[1:]) / 2
+            return out
+        s = len(self.stages)
+        for i, c in enumerate(self.stages[:-1]):
+            out[1 + i :: s] = nodes[:-1] + c * self.widths
         return out
 
     @property

@@ -41,7 +41,8 @@ class ProblemConfig:
     intervals : mesh intervals over the half cycle.
     mesh_nodes : their N + 1 normalised node times, ``None`` for equal intervals (see
         :func:`solver.transcription.refined_nodes`).
-    scheme : ``trapezoidal`` or ``hermite_simpson``.
+    scheme : one of :data:`solver.transcription.SCHEMES` (``trapezoidal``,
+        ``hermite_simpson``, ``radau2``, ``radau3``).
     speed_mode : ``imposed`` (speed is a parameter) or ``free`` (a variable).
     metabolic_model : key of :data:`solver.metabolics.METABOLIC_MODELS` for ``cot``.
     model_path : model file, ``None`` for the built-in one.

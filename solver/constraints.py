@@ -1,6 +1,7 @@
 """The NLP's constraint blocks: collocation defects, skeleton dynamics, half-cycle
-symmetry, tendon equilibrium, an epigraph ``cot``'s slack floors and penetration, each a
-named block of rows × points.
+symmetry, tendon equilibrium, an epigraph ``cot``'s slack floors (and, where the first
+point weighs nothing in the quadrature, its slacks' tie to the last point's) and
+penetration, each a named block of rows × points.
 
 Every block is affine in the point kernel's values ψ (:mod:`solver.pointwise`) given the
 variables, as the derivative assembly (:mod:`solver.assembly`) requires.
@@ -9,7 +10,7 @@ variables, as the derivative assembly (:mod:`solver.assembly`) requires.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -26,12 +27,14 @@ MAX_PENETRATION_M = 0.03
 
 @dataclass(frozen=True)
 class Block:
-    """A named block of constraints: ``rows`` labels × ``points`` (its columns)."""
+    """A named block of constraints: ``rows`` labels × ``points`` (its columns), the first
+    column at point ``first_point``."""
 
     name: str
     rows: tuple[str, ...]
     points: int
     start: int
+    first_point: int = 0
 
     @property
     def size(self) -> int:
@@ -115,10 +118,10 @@ def gait_constraints(
     # Where the first point carries no quadrature weight (Radau IIA), nothing prices its
     # slacks: they are tied to the last point's instead of floored, since floors there
     # would repeat the last point's and make the Jacobian rank-deficient.
-    tied = bool(epigraph_muscles) and transcription.quadrature[0] == 0.0
+    tied = bool(epigraph_muscles) and not transcription.first_point_weighs
     floors = part("epigraph")[:, 1:] if tied else part("epigraph")
     rows = layout.epigraph_rows
-    return stack(
+    stacked = stack(
         [
             # Collocation defects in the states' scales (ψ holds T·ẋ / scale).
             (
@@ -198,3 +201,7 @@ def gait_constraints(
             ),
         ]
     )
+    if not tied:
+        return stacked
+    blocks = tuple(replace(b, first_point=1) if b.name == "epigraph" else b for b in stacked.blocks)
+    return replace(stacked, blocks=blocks)

@@ -120,7 +120,8 @@ def from_kinematics(
     if _uniform(tau):
         q, qdot, qddot = q_full[:, :n], qdot_full[:, :n], qddot_full[:, :n]
     else:
-        # The cycle's phase at the points (Radau IIA's stages are not evenly spaced).
+        # The cycle's phase at the points (Radau IIA's stages, or a graded mesh's nodes,
+        # are not evenly spaced).
         q, qdot, qddot = (
             np.array([np.interp(tau / 2, phase_full, row) for row in values])
             for values in (q_full, qdot_full, qddot_full)
@@ -463,8 +464,10 @@ def from_reference(
         ]
     )
     q[tx] = speed_m_s * duration * tau
-    dt = duration * (tau[1] - tau[0]) if _uniform(tau) else duration * tau
-    qdot = np.gradient(q, dt, axis=1)
+    # The step where the points are evenly spaced (as before uneven ones were handled, to
+    # the bit), else their times.
+    spacing = duration * (tau[1] - tau[0]) if _uniform(tau) else duration * tau
+    qdot = np.gradient(q, spacing, axis=1)
     qdot[tx] = speed_m_s
-    qddot = np.gradient(qdot, dt, axis=1)
+    qddot = np.gradient(qdot, spacing, axis=1)
     return _resting_muscles(problem, q, qdot, qddot, duration, speed_m_s)

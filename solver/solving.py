@@ -250,7 +250,8 @@ def without_epigraph_multipliers(
     problem: BuiltProblem, lam_x: np.ndarray, lam_g: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Copies of IPOPT's multipliers (of the bounds on w, of g) with those of the
-    metabolic slacks' bounds and of the epigraph's floor rows at 0."""
+    metabolic slacks' bounds and of the epigraph's rows (floors, and the slacks' tie where
+    there is one) at 0."""
     lam_x, lam_g = np.array(lam_x, float), np.array(lam_g, float)
     lam_x[problem.layout.epigraph_indices()] = 0.0
     lam_g[epigraph_constraints(problem)] = 0.0
@@ -263,6 +264,8 @@ def epigraph_constraints(problem: BuiltProblem) -> slice:
     blocks = [b for b in problem.blocks if b.name in ("periodic_slacks", "epigraph")]
     if not blocks:
         return slice(0, 0)
+    if len(blocks) == 2 and blocks[0].start + blocks[0].size != blocks[1].start:
+        raise AssertionError("the slacks' tie must sit right before the epigraph's floors")
     return slice(blocks[0].start, blocks[-1].start + blocks[-1].size)
 
 

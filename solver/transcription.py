@@ -121,6 +121,8 @@ class Transcription:
         out = np.empty(self.n_points)
         out[self.mesh_points] = nodes
         if self.scheme == "hermite_simpson":
+            # Not node + h/2, which differs in the last bit: the points (and every solve's
+            # iterations) stay those of the scheme before Radau IIA joined it.
             out[1::2] = (nodes[:-1] + nodes[1:]) / 2
             return out
         s = len(self.stages)
@@ -132,6 +134,11 @@ class Transcription:
     def mesh_points(self) -> np.ndarray:
         """Indices of the mesh nodes among the points."""
         return np.arange(0, self.n_points, len(self.stages))
+
+    @property
+    def first_point_weighs(self) -> bool:
+        """Whether the quadrature gives the first point a weight (not Radau IIA's)."""
+        return self.scheme not in RADAU
 
     @property
     def quadrature(self) -> np.ndarray:

@@ -103,7 +103,9 @@ def validate(
     Controls are interpolated as each scheme assumes them between its points (Kelly
     2017, SIAM Review 59(4) §3–4): by the polynomial through each interval's points,
     linearly for the trapezoidal scheme, quadratically through node, midpoint and node for
-    Hermite–Simpson, and through the node and the stages for Radau IIA. Integrator: SciPy's Radau
+    Hermite–Simpson, and through the node and the stages for Radau IIA (whose defects see
+    the stages only; through the start node too, the controls stay continuous across
+    nodes). Integrator: SciPy's Radau
     (implicit, variable step) for the stiff contact.
     """
     lay = node_layout(problem.model)

@@ -11,16 +11,20 @@ Solves ``cot`` alone cold from the reference walk with each ``--config SCHEME:IN
 and gives, per solve, the IPOPT iterations, the ``cot`` reached, per coordinate two
 measures of roughness over the points (:func:`ringing_index`, 1 for a pure alternation,
 √3/2 for uncorrelated noise, about 0 for a smooth curve; :func:`sign_change_share`, 1,
-2/3 and about 0), the ringing index over the mesh nodes alone (evenly spaced for every
-scheme) and the largest |q̈| [rad/s², m/s² for the pelvis translations], and the
-transcription's error: the solution's controls integrated forward from its first state
-(:func:`solver.validation.validate`), the mean absolute end-state difference over the half
-cycle and per interval.
+2/3 and about 0), the ringing index over the mesh nodes alone (evenly spaced on a
+uniform mesh for every scheme) and the largest |q̈| [rad/s², m/s² for the pelvis
+translations], and the transcription's error: the solution's controls integrated forward
+from its first state (:func:`solver.validation.validate`), the mean absolute end-state
+difference over the half cycle and per interval.
 
     python studies/acceleration_chatter.py --config trapezoidal:50 \\
         --config hermite_simpson:25 --json studies/results/acceleration_chatter.json
     python studies/acceleration_chatter.py --config trapezoidal:50 --config radau2:25 \\
-        --config radau2:50 --config radau3:17 --json FILE
+        --config hermite_simpson:25 --config radau3:17 \\
+        --json studies/results/acceleration_chatter_schemes.json
+    python studies/acceleration_chatter.py --config trapezoidal:50 --config radau2:25 \\
+        --config hermite_simpson:25 --config radau3:17 --metabolic bhargava2004 \\
+        --json studies/results/acceleration_chatter_schemes_smoothed.json
 """
 
 from __future__ import annotations

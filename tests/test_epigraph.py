@@ -25,9 +25,11 @@ from solver.problem import (
 from solver.solution import GaitSolution
 from solver.solving import (
     EPIGRAPH_MU_INIT,
+    _inert_epigraph,
     epigraph_constraints,
     epigraph_floor,
     evaluate_points,
+    without_epigraph_multipliers,
 )
 from tuner.definition import StudyDefinition
 
@@ -333,6 +335,8 @@ def test_radau_ties_the_first_points_slacks_to_the_last_ones(radau: BuiltProblem
     floors = next(b for b in radau.blocks if b.name == "epigraph")
     assert tie.rows == tuple(f"epi:{m}" for m in radau.model.muscle_names) and tie.points == 1
     assert floors.points == radau.n_points - 1 and floors.start == tie.start + nm
+    # Its floors start at point 1: a violation is reported at the point it is at.
+    assert floors.first_point == 1 and tie.first_point == 0
     rows = epigraph_constraints(radau)
     assert (rows.start, rows.stop) == (tie.start, floors.start + floors.size)
     assert np.all(radau.lbg[tie.start : tie.start + nm] == 0.0)
@@ -359,7 +363,34 @@ def test_radau_puts_every_slack_on_its_floors_maximum_the_first_points_too(
     _, _, x, u = radau.unpack(sol.variables, SPEED)
     gap = np.abs(u[radau.layout.epigraph_rows] - epigraph_floor(radau, x, u))
     assert gap.max() < 0.02 and gap[:, 0].max() < 0.02  # W
-    # Without cot the slacks rest at 0 and their tie is freed with the floors.
+    # Without cot the slacks rest at 0.
     other = solve(radau, {"muscle_activity": 1.0}, guesses.from_reference(radau, SPEED), SPEED)
     assert other.success, other.diagnosis()
     assert np.all(radau.unpack(other.variables, SPEED)[3][radau.layout.epigraph_rows] == 0.0)
+
+
+def test_radau_frees_and_clears_the_tie_with_the_floors(radau: BuiltProblem) -> None:
+    rows = epigraph_constraints(radau)
+    tie = next(b for b in radau.blocks if b.name == "periodic_slacks")
+    ties = slice(tie.start, tie.start + tie.size)
+    args = {
+        "x0": np.clip(radau.pack(guesses.from_reference(radau, SPEED)), radau.lbx, radau.ubx),
+        "lbx": radau.lbx,
+        "ubx": radau.ubx,
+        "lbg": radau.lbg,
+        "ubg": radau.ubg,
+    }
+    # Where cot does not weigh, the tie is freed with the floors (both are cot's rows).
+    inert = _inert_epigraph(radau, args)
+    assert np.all(inert["lbg"][rows] == -np.inf) and np.all(inert["ubg"][rows] == np.inf)
+    others = np.ones(radau.lbg.size, bool)
+    others[rows] = False
+    np.testing.assert_array_equal(inert["lbg"][others], radau.lbg[others])
+    # A start whose tie alone carries multipliers is warm where cot weighs, and copying
+    # the multipliers without the epigraph's clears the tie's too.
+    lam_x, lam_g = np.zeros(radau.lbx.size), np.zeros(radau.lbg.size)
+    lam_g[ties] = 0.5
+    start = dataclasses.replace(guesses.from_reference(radau, SPEED), lam_x=lam_x, lam_g=lam_g)
+    assert takes_multipliers(radau, {"cot": 1.0}, start)
+    _, cleared = without_epigraph_multipliers(radau, lam_x, lam_g)
+    assert not np.any(cleared[ties])

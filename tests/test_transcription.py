@@ -79,6 +79,10 @@ def test_stability_functions_by_hand(z: float) -> None:
     assert stability_function("radau2", z) == pytest.approx(
         (1 + z / 3) / (1 - 2 * z / 3 + z**2 / 6)
     )
+    # Three-stage Radau IIA's: (1 + 2z/5 + z²/20) / (1 − 3z/5 + 3z²/20 − z³/60).
+    assert stability_function("radau3", z) == pytest.approx(
+        (1 + 2 * z / 5 + z**2 / 20) / (1 - 3 * z / 5 + 3 * z**2 / 20 - z**3 / 60)
+    )
 
 
 def test_radau_damps_a_stiff_mode_the_trapezoidal_rule_flips() -> None:
@@ -96,6 +100,22 @@ def test_points_and_weights() -> None:
     assert tr.n_points == 11 and list(tr.mesh_points) == [0, 2, 4, 6, 8, 10]
     assert tr.quadrature.sum() == pytest.approx(1.0)
     assert Transcription("trapezoidal", 5).quadrature.sum() == pytest.approx(1.0)
+
+
+def test_the_older_schemes_points_are_unchanged_to_the_bit() -> None:
+    # Their points and weights fix every solve's iterations: Hermite–Simpson's midpoints
+    # are (node + next node)/2, not node + h/2 (which differs in the last bit).
+    nodes = graded(7)
+    hs = Transcription("hermite_simpson", 7, nodes)
+    n = np.asarray(nodes)
+    assert np.array_equal(hs.tau[1::2], (n[:-1] + n[1:]) / 2)
+    assert np.array_equal(hs.tau[::2], n)
+    assert np.array_equal(Transcription("trapezoidal", 50).tau, np.linspace(0.0, 1.0, 51))
+    assert np.array_equal(
+        Transcription("hermite_simpson", 25).tau[1::2],
+        (np.linspace(0.0, 1.0, 26)[:-1] + np.linspace(0.0, 1.0, 26)[1:]) / 2,
+    )
+    assert hs.first_point_weighs and not Transcription("radau2", 3).first_point_weighs
 
 
 def test_bad_transcription_rejected() -> None:

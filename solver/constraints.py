@@ -10,7 +10,7 @@ variables, as the derivative assembly (:mod:`solver.assembly`) requires.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -75,12 +75,14 @@ def _bound(value: float | np.ndarray, rows: int, cols: int) -> np.ndarray:
 
 def stack(
     specs: list[tuple[str, tuple[str, ...], ca.SX, float | np.ndarray, float | np.ndarray]],
+    first_points: dict[str, int] | None = None,
 ) -> Constraints:
-    """Blocks (name, row labels, [rows × points] expression, lower, upper) stacked in order."""
+    """Blocks (name, row labels, [rows × points] expression, lower, upper) stacked in order;
+    ``first_points``: the point of a block's first column where it is not 0."""
     blocks: list[Block] = []
     for name, rows, expr, _, _ in specs:
         start = sum(b.size for b in blocks)
-        blocks.append(Block(name, rows, expr.size2(), start))
+        blocks.append(Block(name, rows, expr.size2(), start, (first_points or {}).get(name, 0)))
     return Constraints(
         g=ca.vertcat(*(ca.vec(expr) for _, _, expr, _, _ in specs)),
         lbg=np.concatenate([_bound(lo, len(r), e.size2()) for _, r, e, lo, _ in specs]),
@@ -121,7 +123,7 @@ def gait_constraints(
     tied = bool(epigraph_muscles) and not transcription.first_point_weighs
     floors = part("epigraph")[:, 1:] if tied else part("epigraph")
     rows = layout.epigraph_rows
-    stacked = stack(
+    return stack(
         [
             # Collocation defects in the states' scales (ψ holds T·ẋ / scale).
             (
@@ -199,9 +201,7 @@ def gait_constraints(
                 -MAX_PENETRATION_M,
                 np.inf,
             ),
-        ]
+        ],
+        # The tied floors start at point 1.
+        {"epigraph": 1} if tied else None,
     )
-    if not tied:
-        return stacked
-    blocks = tuple(replace(b, first_point=1) if b.name == "epigraph" else b for b in stacked.blocks)
-    return replace(stacked, blocks=blocks)

@@ -117,7 +117,7 @@ def from_kinematics(
     qdot_full[tx] = speed_m_s
     qddot_full = _periodic_derivative(qdot_full, dt)
     n = len(tau)
-    if _uniform(tau):
+    if problem.transcription.evenly_spaced:
         q, qdot, qddot = q_full[:, :n], qdot_full[:, :n], qddot_full[:, :n]
     else:
         # The cycle's phase at the points (Radau IIA's stages, or a graded mesh's nodes,
@@ -127,12 +127,6 @@ def from_kinematics(
             for values in (q_full, qdot_full, qddot_full)
         )
     return _resting_muscles(problem, q, qdot, qddot, T, speed_m_s)
-
-
-def _uniform(tau: np.ndarray) -> bool:
-    """Whether the points' normalised times are evenly spaced (they then keep the grid's
-    own values, to the bit)."""
-    return bool(np.allclose(np.diff(tau), tau[1] - tau[0]))
 
 
 def _resting_muscles(
@@ -466,7 +460,8 @@ def from_reference(
     q[tx] = speed_m_s * duration * tau
     # The step where the points are evenly spaced (as before uneven ones were handled, to
     # the bit), else their times.
-    spacing = duration * (tau[1] - tau[0]) if _uniform(tau) else duration * tau
+    even = problem.transcription.evenly_spaced
+    spacing = duration * (tau[1] - tau[0]) if even else duration * tau
     qdot = np.gradient(q, spacing, axis=1)
     qdot[tx] = speed_m_s
     qddot = np.gradient(qdot, spacing, axis=1)

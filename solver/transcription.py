@@ -136,6 +136,12 @@ class Transcription:
         return np.arange(0, self.n_points, len(self.stages))
 
     @property
+    def evenly_spaced(self) -> bool:
+        """Whether the points are evenly spaced: a uniform mesh with the node-only or the
+        node-and-midpoint points (not Radau IIA's stages)."""
+        return self.nodes is None and self.scheme in ("trapezoidal", "hermite_simpson")
+
+    @property
     def first_point_weighs(self) -> bool:
         """Whether the quadrature gives the first point a weight (not Radau IIA's)."""
         return self.scheme not in RADAU

@@ -84,8 +84,10 @@ def _control_interpolation(
     """u(t) between the points as the scheme assumes it (see :func:`validate`): the
     polynomial through each interval's points (``mesh`` indexes its nodes among them)."""
 
+    nodes = t[mesh]
+
     def within(time: float) -> np.ndarray:
-        k = min(max(int(np.searchsorted(t[mesh], time, side="right")) - 1, 0), mesh.size - 2)
+        k = min(max(int(np.searchsorted(nodes, time, side="right")) - 1, 0), mesh.size - 2)
         ts = t[mesh[k] : mesh[k + 1] + 1]
         basis = np.array(
             [np.prod([(time - o) / (ti - o) for o in np.delete(ts, i)]) for i, ti in enumerate(ts)]

@@ -431,6 +431,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if (args.moco or args.only_moco) and args.speed != SPEED:
         parser.error(f"--speed: the Moco comparison walks at its example's {SPEED} m/s")
+    if (args.moco or args.only_moco) and args.scheme != ProblemConfig().scheme:
+        parser.error(
+            f"--scheme: the Moco comparison solves with the {ProblemConfig().scheme} scheme"
+        )
     if args.beside and args.both_warm:
         parser.error("--beside and --both-warm both record their solves as 'warm*': pick one")
     try:

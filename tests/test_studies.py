@@ -474,6 +474,7 @@ def test_warm_paired_refuses_a_missing_storage_and_a_bad_mu(tmp_path: Path) -> N
     for args, message in (
         (("--json", str(ROOT / "studies")), "--json: "),
         (("--speed", "0"), "--speed: "),
+        (("--only-moco", "--scheme", "radau2"), "--scheme: the Moco comparison solves"),
     ):
         assert_refused("benchmark_inner.py", args, message)
     assert not (tmp_path / "typo.db").exists(), "no storage is created"

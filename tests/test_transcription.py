@@ -116,6 +116,15 @@ def test_the_older_schemes_points_are_unchanged_to_the_bit() -> None:
         (np.linspace(0.0, 1.0, 26)[:-1] + np.linspace(0.0, 1.0, 26)[1:]) / 2,
     )
     assert hs.first_point_weighs and not Transcription("radau2", 3).first_point_weighs
+    # Evenly spaced exactly where the points' own spacing is.
+    for tr in (
+        hs,
+        Transcription("trapezoidal", 6),
+        Transcription("hermite_simpson", 6),
+        Transcription("radau2", 6),
+        Transcription("radau3", 6),
+    ):
+        assert tr.evenly_spaced == bool(np.allclose(np.diff(tr.tau), tr.tau[1])), tr.scheme
 
 
 def test_bad_transcription_rejected() -> None:

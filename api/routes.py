@@ -99,8 +99,15 @@ NOT_FOUND: Responses = {404: {"description": "no such study, job, trial or file"
 
 def check_limits(problem: ProblemDefinition, settings: Settings, trials: int) -> None:
     """The operator's limits on a submission (a 422 naming the field)."""
-    if problem.mesh > settings.max_mesh:
-        raise invalid("mesh", f"at most {settings.max_mesh} mesh intervals on this service")
+    # The cap is on points, which a solve's cost grows with: max_mesh trapezoidal
+    # intervals, fewer of a scheme with more points per interval.
+    if problem.points > settings.max_mesh + 1:
+        raise invalid(
+            "mesh",
+            f"at most {settings.max_mesh + 1} collocation points on this service "
+            f"({settings.max_mesh} trapezoidal intervals); {problem.mesh} {problem.scheme} "
+            f"intervals have {problem.points}",
+        )
     if trials > settings.max_trials:
         raise invalid("trials", f"at most {settings.max_trials} trials on this service")
 

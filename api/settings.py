@@ -43,7 +43,8 @@ class Settings(BaseModel):
     api_keys : the keys mutating requests must carry in ``X-API-Key``; none means a key
         generated at start and printed once (:func:`api.app.create_app`).
     max_trials, max_mesh : the largest trial budget and mesh a submitted study or job
-        may ask for (larger is a 422 naming the field).
+        may ask for (larger is a 422 naming the field); the mesh in trapezoidal
+        intervals, its max_mesh + 1 collocation points the cap of every scheme.
     max_body_bytes : the largest request body (larger is a 413).
     read_cache_s : how old a study's state a read may return [s] (:class:`api.views.Snapshots`;
         0 reads the storage at every request).

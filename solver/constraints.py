@@ -9,7 +9,7 @@ variables, as the derivative assembly (:mod:`solver.assembly`) requires.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -27,18 +27,22 @@ MAX_PENETRATION_M = 0.03
 
 @dataclass(frozen=True)
 class Block:
-    """A named block of constraints: ``rows`` labels × ``points`` (its columns), the first
-    column at point ``first_point``."""
+    """A named block of constraints: ``rows`` labels × ``points`` (its columns), column j
+    at point ``column_points[j]`` (at point j where ``None``)."""
 
     name: str
     rows: tuple[str, ...]
     points: int
     start: int
-    first_point: int = 0
+    column_points: tuple[int, ...] | None = None
 
     @property
     def size(self) -> int:
         return len(self.rows) * self.points
+
+    def point(self, column: int) -> int:
+        """The point of the block's ``column``."""
+        return column if self.column_points is None else self.column_points[column]
 
 
 @dataclass(frozen=True)
@@ -75,14 +79,18 @@ def _bound(value: float | np.ndarray, rows: int, cols: int) -> np.ndarray:
 
 def stack(
     specs: list[tuple[str, tuple[str, ...], ca.SX, float | np.ndarray, float | np.ndarray]],
-    first_points: dict[str, int] | None = None,
+    column_points: dict[str, Sequence[int]] | None = None,
 ) -> Constraints:
     """Blocks (name, row labels, [rows × points] expression, lower, upper) stacked in order;
-    ``first_points``: the point of a block's first column where it is not 0."""
+    ``column_points``: the point of each of a block's columns where column j is not at
+    point j."""
     blocks: list[Block] = []
     for name, rows, expr, _, _ in specs:
         start = sum(b.size for b in blocks)
-        blocks.append(Block(name, rows, expr.size2(), start, (first_points or {}).get(name, 0)))
+        points = (column_points or {}).get(name)
+        blocks.append(
+            Block(name, rows, expr.size2(), start, None if points is None else tuple(points))
+        )
     return Constraints(
         g=ca.vertcat(*(ca.vec(expr) for _, _, expr, _, _ in specs)),
         lbg=np.concatenate([_bound(lo, len(r), e.size2()) for _, r, e, lo, _ in specs]),
@@ -202,6 +210,9 @@ def gait_constraints(
                 np.inf,
             ),
         ],
-        # The tied floors start at point 1.
-        {"epigraph": 1} if tied else None,
+        {
+            "defect": [int(k) for k in transcription.defect_points],
+            # The tied floors start at point 1.
+            **({"epigraph": range(1, transcription.n_points)} if tied else {}),
+        },
     )

@@ -32,7 +32,7 @@ def violations(
             break
         block = next(b for b in problem.blocks if b.start <= i < b.start + b.size)
         k = int(i - block.start)
-        row, point = k % len(block.rows), block.first_point + k // len(block.rows)
+        row, point = k % len(block.rows), block.point(k // len(block.rows))
         out.append(Violation(f"{block.name}:{block.rows[row]}", point, float(over[i])))
     return tuple(out)
 

@@ -429,9 +429,7 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     constraints = gait_constraints(model, tr, layout, w, p, part, xs)
     quad = ca.DM(tr.quadrature)
     values = ca.mtimes(part("criteria"), quad)
-    # Excitation changes between consecutive points: without them the trapezoidal scheme
-    # lets excitations alternate from point to point (seen in vasti and glut_max) at no cost.
-    chatter = ca.sumsqr(e[:, 1:] - e[:, :-1]) * (tr.intervals / (n - 1))
+    chatter = excitation_chatter(e, tr)
     reg = criteria.REGULARISATION_WEIGHT * (ca.mtimes(part("regularisation"), quad) + chatter)
     # IPOPT sees the weighted sum divided by its typical size, so that its tolerances mean
     # the same for any weights; the optimum is unchanged (the division is by a constant
@@ -480,6 +478,21 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
         node_at_points=kernel.node.map(n),
         model_hash=model_hash,
     )
+
+
+def excitation_chatter(e: Any, tr: Transcription) -> Any:
+    """The regularisation's price on excitation changes between consecutive points:
+    Σ_j (e_{j+1} − e_j)² / g_j · N / (n − 1), g_j the j-th gap over the mean gap, for
+    excitations ``e`` [n_muscles × n_points] (dimensionless, as excitations are).
+
+    Without it the trapezoidal scheme lets excitations alternate from point to point
+    (seen in vasti and glut_max) at no cost. Σ Δe² / g discretises the mean gap times
+    ∫ ė² dτ wherever the points lie, so that unevenly spaced points (Radau IIA's stages, a
+    graded mesh) price a smooth excitation as evenly spaced ones do: a ramp e = a τ costs
+    a² N / (n − 1)² on any of them.
+    """
+    gaps = ca.repmat(ca.DM(np.sqrt(tr.relative_gaps)).T, e.shape[0], 1)
+    return ca.sumsqr((e[:, 1:] - e[:, :-1]) / gaps) * (tr.intervals / (tr.n_points - 1))
 
 
 #: NLPs kept built (the most recently used): each holds its symbolic NLP and derivative

@@ -142,6 +142,14 @@ class Transcription:
         return self.nodes is None and self.scheme in ("trapezoidal", "hermite_simpson")
 
     @property
+    def relative_gaps(self) -> np.ndarray:
+        """Each gap between consecutive points over their mean gap: exactly 1 where the
+        points are evenly spaced."""
+        if self.evenly_spaced:
+            return np.ones(self.n_points - 1)
+        return np.diff(self.tau) * (self.n_points - 1)
+
+    @property
     def first_point_weighs(self) -> bool:
         """Whether the quadrature gives the first point a weight (not Radau IIA's)."""
         return self.scheme not in RADAU
@@ -164,6 +172,15 @@ class Transcription:
         w[1::2] += 4 * h / 6
         w[2::2] += h / 6
         return w
+
+    @property
+    def defect_points(self) -> np.ndarray:
+        """The point each column of :meth:`defects` determines (its state enters with
+        coefficient 1), in the columns' order: an interval's end node (trapezoidal), its
+        midpoint then its end node (Hermite–Simpson's two blocks), each of its stages
+        (Radau IIA), so that a violated defect is reported where it is."""
+        s = len(self.stages)
+        return np.concatenate([np.arange(self.intervals) * s + 1 + i for i in range(s)])
 
     def defects(self, x: Any, f: Any, duration: Any) -> Any:
         """Collocation defects, one column per constraint block.

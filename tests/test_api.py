@@ -373,6 +373,9 @@ def test_writes_need_a_valid_key(
         ({"ranges": {"muscle_activity": [5, 1]}}, "ranges.muscle_activity"),
         ({"ranges": {"tracking": [1, 2]}}, "ranges.tracking"),
         ({"mesh": 31}, "mesh"),
+        # The cap (30 trapezoidal intervals) is on points: 31, which 16 radau2 intervals
+        # exceed (33).
+        ({"mesh": 16, "scheme": "radau2"}, "mesh"),
         ({"mesh": 401}, "mesh"),
         ({"trials": 21}, "trials"),
         ({"sampler": "annealing"}, "sampler"),
@@ -403,6 +406,7 @@ def test_a_bad_study_is_a_422_naming_the_field(
         ({"weights": {"flying": 1.0}}, "weights"),
         ({"weights": {"tracking": 1.0}}, "tracking_normative"),
         ({"weights": {"cot": 1.0}, "mesh": 31}, "mesh"),
+        ({"weights": {"cot": 1.0}, "mesh": 11, "scheme": "radau3"}, "mesh"),
         ({"weights": {"cot": 1.0}, "speed": True}, "speed"),
         ({"weights": {"cot": 1.0}, "model": "/etc/passwd"}, "model"),
     ],
@@ -514,6 +518,22 @@ def test_limits_come_from_the_settings_dependency(service: Service) -> None:
     service.client.app.dependency_overrides[routes.get_settings] = lambda: strict_limits  # type: ignore[attr-defined]
     body = problem(service.client.post("/studies", json={**STUDY, "name": "t"}, headers=WRITE), 422)
     assert body["errors"] == [{"field": "trials", "message": "at most 2 trials on this service"}]
+
+
+def test_the_mesh_cap_counts_points(service: Service) -> None:
+    # 30 trapezoidal intervals are 31 points: so are 10 radau3 intervals, accepted; 11
+    # are 34, refused with what they have.
+    at_cap = {"weights": {"cot": 1.0}, "mesh": 10, "scheme": "radau3"}
+    response = service.client.post("/solve", json=at_cap, headers=WRITE)
+    assert response.status_code == 202, response.text
+    body = problem(service.client.post("/solve", json={**at_cap, "mesh": 11}, headers=WRITE), 422)
+    assert body["errors"] == [
+        {
+            "field": "mesh",
+            "message": "at most 31 collocation points on this service (30 trapezoidal "
+            "intervals); 11 radau3 intervals have 34",
+        }
+    ]
 
 
 def test_a_bug_is_a_500_without_a_traceback(service: Service) -> None:

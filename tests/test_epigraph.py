@@ -14,6 +14,7 @@ from test_pointwise import whole_nlp_ad_and_ours
 from solver import criteria
 from solver import guess as guesses
 from solver.bounds import EPIGRAPH_BOUNDS_W, EPIGRAPH_SCALE_W
+from solver.diagnostics import violations
 from solver.problem import (
     BuiltProblem,
     ProblemConfig,
@@ -336,7 +337,8 @@ def test_radau_ties_the_first_points_slacks_to_the_last_ones(radau: BuiltProblem
     assert tie.rows == tuple(f"epi:{m}" for m in radau.model.muscle_names) and tie.points == 1
     assert floors.points == radau.n_points - 1 and floors.start == tie.start + nm
     # Its floors start at point 1: a violation is reported at the point it is at.
-    assert floors.first_point == 1 and tie.first_point == 0
+    assert floors.point(0) == 1 and floors.point(floors.points - 1) == radau.n_points - 1
+    assert tie.point(0) == 0
     rows = epigraph_constraints(radau)
     assert (rows.start, rows.stop) == (tie.start, floors.start + floors.size)
     assert np.all(radau.lbg[tie.start : tie.start + nm] == 0.0)
@@ -346,6 +348,18 @@ def test_radau_ties_the_first_points_slacks_to_the_last_ones(radau: BuiltProblem
         b.name == "periodic_slacks"
         for b in get_problem(ProblemConfig(intervals=5, metabolic_model=EPIGRAPH)).blocks
     )
+
+
+def test_a_violated_radau_defect_is_reported_at_its_stage(radau: BuiltProblem) -> None:
+    # Every constraint holds at g = 0; one defect of interval 1's second stage is then
+    # violated by 1: its point is that stage's (2 * 1 + 2), not its column's (5 + 1).
+    defect = next(b for b in radau.blocks if b.name == "defect")
+    column, row = radau.transcription.intervals + 1, 2
+    g = np.zeros(radau.lbg.size)
+    g[defect.start + column * len(defect.rows) + row] = 1.0
+    (worst,) = violations(radau, g, radau.lbg, radau.ubg)
+    assert worst.constraint == f"defect:{defect.rows[row]}"
+    assert (worst.point, worst.amount) == (4, 1.0)
 
 
 def test_radau_assembled_derivatives_equal_whole_nlp_ad(radau: BuiltProblem) -> None:

@@ -8,6 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from solver.problem import excitation_chatter
 from solver.transcription import Transcription, refined_nodes
 
 # The schemes' orders of accuracy at the nodes: 2 and 4 (Betts 2010 §4.6), 2s − 1 for
@@ -125,6 +126,47 @@ def test_the_older_schemes_points_are_unchanged_to_the_bit() -> None:
         Transcription("radau3", 6),
     ):
         assert tr.evenly_spaced == bool(np.allclose(np.diff(tr.tau), tr.tau[1])), tr.scheme
+
+
+@pytest.mark.parametrize("scheme", ["trapezoidal", "hermite_simpson", "radau2", "radau3"])
+def test_each_defect_is_reported_at_the_point_whose_state_it_determines(scheme: str) -> None:
+    # With f = 0 the defects are linear in x: column c's coefficient of point p is the
+    # defect of x = e_p. The point entering with coefficient 1 is the one the defect
+    # determines (the interval's start enters with -1, Hermite-Simpson's ends with -1/2).
+    tr = Transcription(scheme, 4)
+    unit = np.eye(tr.n_points)
+    coefficients = np.vstack(
+        [tr.defects(unit[[p]], np.zeros((1, tr.n_points)), 1.0) for p in range(tr.n_points)]
+    )
+    ones = [np.flatnonzero(coefficients[:, c] == 1.0) for c in range(coefficients.shape[1])]
+    assert all(len(points) == 1 for points in ones)
+    assert np.array_equal(tr.defect_points, [int(points[0]) for points in ones])
+
+
+@pytest.mark.parametrize(
+    ("scheme", "nodes"),
+    [
+        ("trapezoidal", None),
+        ("hermite_simpson", None),
+        ("radau2", None),
+        ("radau3", None),
+        ("trapezoidal", tuple(float(t) for t in np.linspace(0.0, 1.0, 7) ** 1.5)),
+    ],
+)
+def test_excitation_chatter_prices_a_ramp_alike_on_any_points(
+    scheme: str, nodes: tuple[float, ...] | None
+) -> None:
+    # By hand: e = a τ changes by a Δτ_j across gap j, which is Δτ_j (n − 1) times the
+    # mean; Σ (a Δτ_j)² / (Δτ_j (n − 1)) · N / (n − 1) = a² N / (n − 1)², as Σ Δτ_j = 1.
+    tr = Transcription(scheme, 6, nodes)
+    a, n = 0.3, tr.n_points
+    ramp = ca.DM(np.vstack([a * tr.tau, 2 * a * tr.tau]))
+    expected = (1 + 4) * a**2 * tr.intervals / (n - 1) ** 2
+    assert float(excitation_chatter(ramp, tr)) == pytest.approx(expected, rel=1e-13)
+    # The gaps average 1; evenly spaced points' are exactly 1, so that the older schemes'
+    # price is the plain sum of squared changes to the bit.
+    assert tr.relative_gaps.mean() == pytest.approx(1.0, rel=1e-13)
+    assert np.all(tr.relative_gaps == 1.0) == tr.evenly_spaced
 
 
 def test_bad_transcription_rejected() -> None:

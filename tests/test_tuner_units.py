@@ -19,7 +19,7 @@ from gaits import solution_of
 from solver.criteria import CRITERIA, TYPICAL
 from solver.model import BUILTIN_MODELS, model_file
 from solver.solution import STANDARD_GRAVITY, GaitCycle
-from solver.transcription import SCHEMES
+from solver.transcription import SCHEMES, Transcription
 from tuner import space, storage
 from tuner.definition import CRITERIA as DEFINITION_CRITERIA
 from tuner.definition import (
@@ -55,6 +55,9 @@ def test_definition_keys_are_the_solvers() -> None:
     assert DEFINITION_CRITERIA == CRITERIA
     assert MODELS == tuple(BUILTIN_MODELS)
     assert get_args(ProblemDefinition.model_fields["scheme"].annotation) == SCHEMES
+    for scheme in SCHEMES:
+        tr = Transcription(scheme, 7)
+        assert ProblemDefinition(mesh=7, scheme=scheme).points == tr.n_points
     for name in MODELS:
         assert model_file(name).is_file()
 

@@ -71,6 +71,10 @@ DEFAULT_REFERENCE_WEIGHTS = {"cot": 1.0}
 #: The default search box of each normalised weight (its reference value's multiples).
 DEFAULT_RANGE = (1e-2, 1e2)
 MESH_LIMITS = (5, 400)
+#: Collocation points per mesh interval of each scheme (a problem of N intervals has
+#: N times as many, plus one): :attr:`solver.transcription.Transcription.stages`' count,
+#: which a test holds equal; here so that limits need no solver.
+POINTS_PER_INTERVAL = {"trapezoidal": 1, "hermite_simpson": 2, "radau2": 2, "radau3": 3}
 
 Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")]
 
@@ -165,6 +169,11 @@ class ProblemDefinition(BaseModel):
         "bhargava2004"
     )
     budget: Budget = Field(default_factory=Budget)
+
+    @property
+    def points(self) -> int:
+        """The transcription's collocation points: what a solve's size grows with."""
+        return self.mesh * POINTS_PER_INTERVAL[self.scheme] + 1
 
     @field_validator("normative", "tracking_normative")
     @classmethod

@@ -250,31 +250,41 @@ def cli_solve(args: argparse.Namespace) -> int:
     return 0 if solution.success else 1
 
 
-def cli_validate(args: argparse.Namespace) -> int:
+def validation_rows(
+    schemes: Sequence[str],
+    meshes: Sequence[int],
+    weights: dict[str, float],
+    speed: float,
+    normative: NormativeSet,
+    constraint_tolerance: float,
+    max_iterations: int,
+    refine: bool,
+) -> list[dict[str, Any]]:
+    """Solve ``weights`` on each scheme and mesh (each finer mesh from the coarser
+    solution; with ``refine`` each mesh again with its nodes moved to spread the local
+    error evenly), forward-integrate each solution's controls
+    (:func:`solver.validation.validate`) and return one row per solve, printing each as
+    it comes: scheme, intervals, mesh (``uniform``/``refined``), status, objective, the
+    mean absolute end-state difference over the half cycle [scaled states], per state
+    group and per interval.
+    """
     from solver.transcription import refined_nodes
     from solver.validation import validate
 
-    try:
-        meshes = [int(m) for m in str(args.mesh).split(",") if m.strip()]
-    except ValueError:
-        raise ValueError(f"--mesh: comma-separated interval counts, got {args.mesh!r}") from None
-    check_speed(args.speed)
-    schemes = [s.strip() for s in str(args.scheme).split(",") if s.strip()]
+    check_speed(speed)
     # Every configuration is checked before the first (long) solve.
     configs = {
         (s, m): ProblemConfig(
             intervals=m,
             scheme=s,
-            constraint_tolerance=args.constraint_tolerance,
-            max_iterations=args.max_iterations,
+            constraint_tolerance=constraint_tolerance,
+            max_iterations=max_iterations,
         )
         for s in schemes
         for m in meshes
     }
-    weights = parse_weights(args.weights)
-    normative = load_normative(args.normative)
     rows: list[dict[str, Any]] = []
-    print(f"constraint violation ≤ {args.constraint_tolerance:g} (scaled)")
+    print(f"constraint violation ≤ {constraint_tolerance:g} (scaled)")
     print(
         f"{'scheme':<16} {'intervals':>9} {'mesh':<8} {'status':<22} {'objective':>12} "
         f"{'end-state diff':>15} {'q':>9} {'qdot':>9} {'a':>9} {'per interval':>13} "
@@ -286,7 +296,7 @@ def cli_validate(args: argparse.Namespace) -> int:
     ) -> tuple[GaitSolution, np.ndarray]:
         problem = get_problem(config)
         guess = guesses.from_solution(problem, start) if start is not None else None
-        solution = run(config, SolveRequest(weights, args.speed), normative, guess)
+        solution = run(config, SolveRequest(weights, speed), normative, guess)
         result = validate(problem, solution)
         mesh = "uniform" if config.mesh_nodes is None else "refined"
         rows.append(
@@ -319,10 +329,28 @@ def cli_validate(args: argparse.Namespace) -> int:
             # Each finer mesh starts from the coarser solution, resampled (mesh refinement).
             solution, local = solve_and_validate(config, previous)
             previous = solution
-            if args.refine:
+            if refine:
                 # As many intervals again, placed so that each errs about equally.
                 nodes = refined_nodes(get_problem(config).transcription, local)
                 solve_and_validate(dataclasses.replace(config, mesh_nodes=nodes), solution)
+    return rows
+
+
+def cli_validate(args: argparse.Namespace) -> int:
+    try:
+        meshes = [int(m) for m in str(args.mesh).split(",") if m.strip()]
+    except ValueError:
+        raise ValueError(f"--mesh: comma-separated interval counts, got {args.mesh!r}") from None
+    rows = validation_rows(
+        [s.strip() for s in str(args.scheme).split(",") if s.strip()],
+        meshes,
+        parse_weights(args.weights),
+        args.speed,
+        load_normative(args.normative),
+        args.constraint_tolerance,
+        args.max_iterations,
+        args.refine,
+    )
     if args.json:
         print(json.dumps(rows, indent=1))
     failed = [r for r in rows if not r["success"]]

@@ -586,3 +586,13 @@ def test_ringing_index_by_hand_and_acceleration_chatter_refuses_bad_input() -> N
         (("--json", str(ROOT / "studies")), "--json: "),
     ):
         assert_refused("acceleration_chatter.py", args, message)
+
+
+def test_transcription_error_refuses_bad_input_before_any_solve() -> None:
+    for args, message in (
+        (("--mesh", "25,5x"), "--mesh: comma-separated interval counts, got '25,5x'"),
+        (("--scheme", "euler"), "--scheme: among trapezoidal, hermite_simpson"),
+        (("--speed", "0"), "--speed: "),
+        (("--json", str(ROOT / "studies")), "--json: "),
+    ):
+        assert_refused("transcription_error.py", args, message)

@@ -83,7 +83,17 @@ def stack(
 ) -> Constraints:
     """Blocks (name, row labels, [rows × points] expression, lower, upper) stacked in order;
     ``column_points``: the point of each of a block's columns where column j is not at
-    point j."""
+    point j.
+
+    Raises
+    ------
+    ValueError
+        ``column_points`` for a block not among ``specs``, or not one per column.
+    """
+    sizes = {name: expr.size2() for name, _, expr, _, _ in specs}
+    for name, given in (column_points or {}).items():
+        if len(given) != sizes.get(name, -1):
+            raise ValueError(f"column points for {name!r}: one per column of a block needed")
     blocks: list[Block] = []
     for name, rows, expr, _, _ in specs:
         start = sum(b.size for b in blocks)

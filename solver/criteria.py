@@ -53,8 +53,9 @@ import numpy as np
 ACTUATOR_EFFICIENCY = 0.25
 
 #: Weight of the fixed regularisation: mean over the cycle of Σ e² + Σ (q̈ / 100 s⁻²)² +
-#: Σ (τ_act / τ_max)², plus Σ over mesh intervals of the squared excitation changes,
-#: relative to the scaled objective (Σ wᵢJᵢ / Σ wᵢsᵢ ≈ 1, see
+#: Σ (τ_act / τ_max)², plus the squared excitation changes between consecutive points,
+#: each over its gap (:func:`solver.problem.excitation_chatter`), relative to the scaled
+#: objective (Σ wᵢJᵢ / Σ wᵢsᵢ ≈ 1, see
 #: :data:`TYPICAL`). It keeps redundant muscles and the torque actuator determinate when
 #: the weighted criteria ignore them; it is reported in the objective's units.
 REGULARISATION_WEIGHT = 1e-3

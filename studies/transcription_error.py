@@ -17,15 +17,16 @@ abstract's Table 1 gives 0.047 / 0.016 / 0.004 at 25 / 50 / 100 intervals.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
 from benchmark_inner import checked_speed_and_json
 from provenance import git_commit, header, write_summary
 
+from solver.problem import ProblemConfig
 from solver.transcription import SCHEMES
-from tuner.inner import parse_weights, validation_rows
-from tuner.normative import load_normative
+from tuner.inner import validation_rows
 
 #: The abstract's problem (its eq. 4 with w = 1).
 WEIGHTS = "tracking=1,muscle_activity=1"
@@ -44,19 +45,23 @@ def main(argv: list[str] | None = None) -> int:
         meshes = [int(m) for m in args.mesh.split(",") if m.strip()]
     except ValueError:
         parser.error(f"--mesh: comma-separated interval counts, got {args.mesh!r}")
+    if not meshes:
+        parser.error("--mesh: at least one interval count")
+    try:
+        ProblemConfig(intervals=min(meshes))
+    except ValueError as exc:
+        parser.error(f"--mesh: {exc}")
     schemes = [s.strip() for s in args.scheme.split(",") if s.strip()]
-    unknown = [s for s in schemes if s not in SCHEMES]
-    if unknown or not schemes or not meshes:
+    if not schemes or any(s not in SCHEMES for s in schemes):
         parser.error(f"--scheme: among {', '.join(SCHEMES)}, got {args.scheme!r}")
     speed = checked_speed_and_json(parser, args)
     commit = git_commit()
-    rows = validation_rows(
-        schemes, meshes, parse_weights(WEIGHTS), speed, load_normative(), 1e-6, 2000, True
-    )
+    rows = validation_rows(schemes, meshes, WEIGHTS, speed, None, 1e-6, 2000, True)
     summary = {**header(commit), "weights": WEIGHTS, "speed_m_s": speed, "rows": rows}
     if args.json:
         write_summary(Path(args.json), summary)
-    return 0 if all(r["success"] for r in rows) else 1
+    ok = all(r["success"] and math.isfinite(r["end_state_difference"]) for r in rows)
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

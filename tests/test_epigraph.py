@@ -14,6 +14,7 @@ from test_pointwise import whole_nlp_ad_and_ours
 from solver import criteria
 from solver import guess as guesses
 from solver.bounds import EPIGRAPH_BOUNDS_W, EPIGRAPH_SCALE_W
+from solver.constraints import stack
 from solver.diagnostics import violations
 from solver.problem import (
     BuiltProblem,
@@ -408,3 +409,14 @@ def test_radau_frees_and_clears_the_tie_with_the_floors(radau: BuiltProblem) -> 
     assert takes_multipliers(radau, {"cot": 1.0}, start)
     _, cleared = without_epigraph_multipliers(radau, lam_x, lam_g)
     assert not np.any(cleared[ties])
+
+
+def test_stack_places_columns_and_refuses_column_points_that_do_not_fit() -> None:
+    x = ca.SX.sym("x", 2, 3)
+    spec = [("b", ("r0", "r1"), x, 0.0, 0.0)]
+    block = stack(spec, {"b": [0, 2, 4]}).blocks[0]
+    assert [block.point(j) for j in range(3)] == [0, 2, 4]
+    assert stack(spec).blocks[0].point(2) == 2
+    for bad in ({"b": [0, 1]}, {"c": [0, 1, 2]}):
+        with pytest.raises(ValueError, match="one per column"):
+            stack(spec, bad)

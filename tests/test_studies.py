@@ -591,6 +591,8 @@ def test_ringing_index_by_hand_and_acceleration_chatter_refuses_bad_input() -> N
 def test_transcription_error_refuses_bad_input_before_any_solve() -> None:
     for args, message in (
         (("--mesh", "25,5x"), "--mesh: comma-separated interval counts, got '25,5x'"),
+        (("--mesh", ""), "--mesh: at least one interval count"),
+        (("--mesh", "25,1"), "--mesh: mesh intervals must be an integer ≥ 2, got 1"),
         (("--scheme", "euler"), "--scheme: among trapezoidal, hermite_simpson"),
         (("--speed", "0"), "--speed: "),
         (("--json", str(ROOT / "studies")), "--json: "),

@@ -163,10 +163,12 @@ def test_excitation_chatter_prices_a_ramp_alike_on_any_points(
     ramp = ca.DM(np.vstack([a * tr.tau, 2 * a * tr.tau]))
     expected = (1 + 4) * a**2 * tr.intervals / (n - 1) ** 2
     assert float(excitation_chatter(ramp, tr)) == pytest.approx(expected, rel=1e-13)
-    # The gaps average 1; evenly spaced points' are exactly 1, so that the older schemes'
-    # price is the plain sum of squared changes to the bit.
-    assert tr.relative_gaps.mean() == pytest.approx(1.0, rel=1e-13)
-    assert np.all(tr.relative_gaps == 1.0) == tr.evenly_spaced
+    # On evenly spaced points the price is the plain sum of squared changes (the price
+    # before gaps weighed), to the bit: their problems are unchanged.
+    if tr.evenly_spaced:
+        e = ca.DM(np.random.default_rng(5).uniform(0.01, 1.0, (3, n)))
+        plain = ca.sumsqr(e[:, 1:] - e[:, :-1]) * (tr.intervals / (n - 1))
+        assert float(excitation_chatter(e, tr)) == float(plain)
 
 
 def test_bad_transcription_rejected() -> None:

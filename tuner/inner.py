@@ -253,20 +253,27 @@ def cli_solve(args: argparse.Namespace) -> int:
 def validation_rows(
     schemes: Sequence[str],
     meshes: Sequence[int],
-    weights: dict[str, float],
+    weights: str,
     speed: float,
-    normative: NormativeSet,
+    normative: str | None,
     constraint_tolerance: float,
     max_iterations: int,
     refine: bool,
 ) -> list[dict[str, Any]]:
-    """Solve ``weights`` on each scheme and mesh (each finer mesh from the coarser
-    solution; with ``refine`` each mesh again with its nodes moved to spread the local
-    error evenly), forward-integrate each solution's controls
+    """Solve ``weights`` (``criterion=weight,…``) on each scheme and mesh (each finer mesh
+    from the coarser solution; with ``refine`` each mesh again with its nodes moved to
+    spread the local error evenly), forward-integrate each solution's controls
     (:func:`solver.validation.validate`) and return one row per solve, printing each as
     it comes: scheme, intervals, mesh (``uniform``/``refined``), status, objective, the
     mean absolute end-state difference over the half cycle [scaled states], per state
-    group and per interval.
+    group and per interval. ``normative``: the set whose guess starts the coarsest mesh
+    (``None``: the default).
+
+    Raises
+    ------
+    ValueError
+        A bad speed, scheme, mesh or weight, or an unknown normative set: before any
+        solve, in that order.
     """
     from solver.transcription import refined_nodes
     from solver.validation import validate
@@ -283,6 +290,8 @@ def validation_rows(
         for s in schemes
         for m in meshes
     }
+    parsed = parse_weights(weights)
+    normative_set = load_normative(normative)
     rows: list[dict[str, Any]] = []
     print(f"constraint violation ≤ {constraint_tolerance:g} (scaled)")
     print(
@@ -296,7 +305,7 @@ def validation_rows(
     ) -> tuple[GaitSolution, np.ndarray]:
         problem = get_problem(config)
         guess = guesses.from_solution(problem, start) if start is not None else None
-        solution = run(config, SolveRequest(weights, speed), normative, guess)
+        solution = run(config, SolveRequest(parsed, speed), normative_set, guess)
         result = validate(problem, solution)
         mesh = "uniform" if config.mesh_nodes is None else "refined"
         rows.append(
@@ -344,9 +353,9 @@ def cli_validate(args: argparse.Namespace) -> int:
     rows = validation_rows(
         [s.strip() for s in str(args.scheme).split(",") if s.strip()],
         meshes,
-        parse_weights(args.weights),
+        args.weights,
         args.speed,
-        load_normative(args.normative),
+        args.normative,
         args.constraint_tolerance,
         args.max_iterations,
         args.refine,

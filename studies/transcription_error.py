@@ -25,8 +25,7 @@ from benchmark_inner import checked_speed_and_json
 from provenance import git_commit, header, write_summary
 
 from solver.problem import ProblemConfig
-from solver.transcription import SCHEMES
-from tuner.inner import validation_rows
+from tuner.inner import interval_counts, scheme_names, validation_rows
 
 #: The abstract's problem (its eq. 4 with w = 1).
 WEIGHTS = "tracking=1,muscle_activity=1"
@@ -42,18 +41,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", default=None, help="write the rows here")
     args = parser.parse_args(argv)
     try:
-        meshes = [int(m) for m in args.mesh.split(",") if m.strip()]
-    except ValueError:
-        parser.error(f"--mesh: comma-separated interval counts, got {args.mesh!r}")
-    if not meshes:
-        parser.error("--mesh: at least one interval count")
+        meshes, schemes = interval_counts(args.mesh), scheme_names(args.scheme)
+    except ValueError as exc:
+        parser.error(str(exc))
     try:
         ProblemConfig(intervals=min(meshes))
     except ValueError as exc:
         parser.error(f"--mesh: {exc}")
-    schemes = [s.strip() for s in args.scheme.split(",") if s.strip()]
-    if not schemes or any(s not in SCHEMES for s in schemes):
-        parser.error(f"--scheme: among {', '.join(SCHEMES)}, got {args.scheme!r}")
     speed = checked_speed_and_json(parser, args)
     commit = git_commit()
     rows = validation_rows(schemes, meshes, WEIGHTS, speed, None, 1e-6, 2000, True)

@@ -48,6 +48,9 @@ CASES = [
     ),
     (("evaluate", "{unversioned}", "--normative", "{folder}"), "sets is a folder, not a CSV file"),
     (("validate", "--mesh", "10", "--speed", "0"), "speed must be within 0.4–2.5 m/s, got 0.0"),
+    # Nothing to validate was an exit 0 with no solve.
+    (("validate", "--mesh", ","), "--mesh: at least one interval count"),
+    (("validate", "--scheme", ","), "--scheme: among trapezoidal, hermite_simpson"),
     (("model", "import", "{osim}", "-o", "{out}/m.json"), "model.osim is not an OpenSim model"),
     (("solve", "--weights", "cot=1,cot=2", "--out", "{out}"), "'cot' is given twice"),
     (

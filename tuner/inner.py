@@ -74,6 +74,41 @@ def parse_weights(text: str) -> dict[str, float]:
     return validate_weights(weights)
 
 
+def interval_counts(text: str) -> list[int]:
+    """``25,50,100`` → mesh interval counts.
+
+    Raises
+    ------
+    ValueError
+        A count that is not an integer, or none at all.
+    """
+    try:
+        counts = [int(m) for m in text.split(",") if m.strip()]
+    except ValueError:
+        raise ValueError(f"--mesh: comma-separated interval counts, got {text!r}") from None
+    if not counts:
+        raise ValueError("--mesh: at least one interval count")
+    return counts
+
+
+def scheme_names(text: str) -> list[str]:
+    """``trapezoidal,radau2`` → scheme names among :data:`solver.transcription.SCHEMES`.
+
+    Raises
+    ------
+    ValueError
+        An unknown scheme, or none at all.
+    """
+    from solver.transcription import SCHEMES
+
+    names = [s.strip() for s in text.split(",") if s.strip()]
+    unknown = [s for s in names if s not in SCHEMES]
+    if not names or unknown:
+        detail = f": unknown scheme {unknown[0]!r}" if unknown else ""
+        raise ValueError(f"--scheme: among {', '.join(SCHEMES)}, got {text!r}{detail}")
+    return names
+
+
 def parse_speed(text: str) -> tuple[str, float]:
     """``1.2`` → (imposed, 1.2); ``free`` → (free, default speed as the guess's)."""
     if text.strip().lower() == "free":
@@ -346,12 +381,9 @@ def validation_rows(
 
 
 def cli_validate(args: argparse.Namespace) -> int:
-    try:
-        meshes = [int(m) for m in str(args.mesh).split(",") if m.strip()]
-    except ValueError:
-        raise ValueError(f"--mesh: comma-separated interval counts, got {args.mesh!r}") from None
+    meshes = interval_counts(str(args.mesh))
     rows = validation_rows(
-        [s.strip() for s in str(args.scheme).split(",") if s.strip()],
+        scheme_names(str(args.scheme)),
         meshes,
         args.weights,
         args.speed,

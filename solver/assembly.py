@@ -96,6 +96,90 @@ class NLPFunctions:
     plain: ca.Function
 
 
+def with_inert_variable(
+    nlp: dict[str, Any], derivatives: dict[str, ca.Function]
+) -> tuple[dict[str, Any], dict[str, ca.Function]]:
+    """The same NLP with one more variable, the last, that enters neither f nor g.
+
+    Its gradient entry, Jacobian column and Hessian row and column are zero, so the
+    KKT matrix is singular without a shift of the Hessian (δ_w = 0) and regular with any
+    δ_w > 0. IPOPT's inertia correction (Wächter and Biegler, 2006, Math. Program.)
+    then classes the Hessian as degenerate in its first iterations and starts every
+    later iteration from a shift (the last one times ``perturb_dec_fact``), where it
+    would otherwise factorise the unshifted matrix first: on this model that matrix has
+    the wrong inertia in most iterations, and the factorisation is wasted. The
+    variable's step is 0 whatever the shift (its row of the system is δ_w Δx = 0), so
+    the rest of the NLP's iterates are those of a shifted Newton step, which IPOPT takes
+    anyway wherever the inertia is wrong.
+
+    ``derivatives`` are ``nlpsol``'s ``grad_f``, ``jac_g`` and ``hess_lag`` Functions of
+    ``nlp``; the returned ones keep their names, inputs and outputs. The gradient stays
+    dense: IPOPT reads every entry of it.
+    """
+    grad_f, jac_g, hess_lag = (derivatives[k] for k in ("grad_f", "jac_g", "hess_lag"))
+    n_w, n_g = nlp["x"].size1(), jac_g.size1_out(0)
+    x = ca.MX.sym("x", n_w + 1)
+    p = ca.MX.sym(nlp["p"].name(), nlp["p"].sparsity())
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", n_g)
+    w = x[:n_w]
+    f, grad = grad_f(w, p)
+    g, jac = jac_g(w, p)
+    hess = hess_lag(w, p, lam_f, lam_g)
+    padded = {
+        "grad_f": ca.Function(
+            grad_f.name(),
+            [x, p],
+            [f, ca.densify(ca.vertcat(grad, ca.MX(1, 1)))],
+            grad_f.name_in(),
+            grad_f.name_out(),
+        ),
+        "jac_g": ca.Function(
+            jac_g.name(),
+            [x, p],
+            [g, ca.horzcat(jac, ca.MX(n_g, 1))],
+            jac_g.name_in(),
+            jac_g.name_out(),
+        ),
+        "hess_lag": ca.Function(
+            hess_lag.name(),
+            [x, p, lam_f, lam_g],
+            [ca.diagcat(hess, ca.MX(1, 1))],
+            hess_lag.name_in(),
+            hess_lag.name_out(),
+        ),
+    }
+    return {"x": x, "p": p, "f": f, "g": g}, padded
+
+
+@dataclass(frozen=True)
+class IpoptSolver:
+    """IPOPT on the NLP (an ``nlpsol``), called and answering in the NLP's own
+    variables whether or not it carries :func:`with_inert_variable`'s (``inert``): the
+    inert variable starts at 0, free, without a multiplier, and is dropped from ``x``
+    and ``lam_x``."""
+
+    function: ca.Function
+    inert: bool
+
+    def __call__(self, **args: Any) -> dict[str, Any]:
+        if not self.inert:
+            return dict(self.function(**args))
+        padded = dict(args)
+        for key, value in (("x0", 0.0), ("lbx", -np.inf), ("ubx", np.inf), ("lam_x0", 0.0)):
+            if key in padded:
+                padded[key] = np.append(np.asarray(padded[key], float).ravel(), value)
+        result = dict(self.function(**padded))
+        for key in ("x", "lam_x"):
+            result[key] = result[key][:-1]
+        return result
+
+    def stats(self) -> dict[str, Any]:
+        """IPOPT's statistics of the last call (``nlpsol``'s)."""
+        stats: dict[str, Any] = self.function.stats()
+        return stats
+
+
 def nlp_functions(
     outer: OuterNLP,
     layout: Layout,

@@ -40,7 +40,7 @@ import casadi as ca
 import numpy as np
 
 from solver import codegen, criteria
-from solver.assembly import OuterNLP, nlp_functions
+from solver.assembly import IpoptSolver, OuterNLP, nlp_functions, with_inert_variable
 from solver.bounds import (
     DURATION_BOUNDS_S,
     SPEED_BOUNDS_M_S,
@@ -159,6 +159,10 @@ class BuiltProblem:
     terms: ca.Function
     nlp: dict[str, Any]
     derivatives: dict[str, ca.Function]
+    #: ``nlp`` and ``derivatives`` with :func:`solver.assembly.with_inert_variable`'s
+    #: variable (``ProblemConfig.shift_first``).
+    inert_nlp: dict[str, Any]
+    inert_derivatives: dict[str, ca.Function]
     #: The same NLP through the uncompiled kernel, which CasADi's AD can differentiate
     #: (the oracle of the assembled derivatives in the tests).
     plain_nlp: ca.Function
@@ -169,7 +173,7 @@ class BuiltProblem:
     #: SHA-256 of the model file's content when built (:func:`model_content_hash`).
     model_hash: str
     #: IPOPT variants by (strategy, IPOPT settings), least recently used first.
-    _solvers: dict[tuple[Any, ...], ca.Function] = field(default_factory=dict)
+    _solvers: dict[tuple[Any, ...], IpoptSolver] = field(default_factory=dict)
 
     @property
     def n_points(self) -> int:
@@ -204,7 +208,8 @@ class BuiltProblem:
 
     def solver_options(self, strategy: str, epigraph: bool = False) -> dict[str, Any]:
         """The options :meth:`solver` gives ``nlpsol`` for ``strategy`` and ``epigraph``
-        (see there): the derivative Functions, the project's IPOPT settings, the
+        (see there): the derivative Functions (of the NLP with the inert variable under
+        ``shift_first``), the project's IPOPT settings, the
         strategy's, the configuration's ``ipopt_options`` over them, then a polish's
         tolerance and iteration cap (and a warm start's tolerance with
         ``warm_to_polish``) over those.
@@ -239,7 +244,7 @@ class BuiltProblem:
             "print_time": False,
             # λ_p would need the derivatives of ψ w.r.t. the parameters: not used.
             "calc_lam_p": False,
-            **self.derivatives,
+            **(self.inert_derivatives if self.config.shift_first else self.derivatives),
         }
         if self.config.max_wall_time_s is not None:
             opts["ipopt.max_wall_time"] = float(self.config.max_wall_time_s)
@@ -286,7 +291,7 @@ class BuiltProblem:
             opts["ipopt.tol"] = self.config.polish_tolerance
         return opts
 
-    def solver(self, strategy: str, epigraph: bool = False) -> ca.Function:
+    def solver(self, strategy: str, epigraph: bool = False) -> IpoptSolver:
         """IPOPT on this NLP with one of :data:`STRATEGIES`: ``adaptive`` (adaptive μ, a
         cold start), ``monotone`` (monotone μ, the retry after a failure), ``warm`` (keeps
         the initial point and multipliers; adaptive μ, which sets μ itself, so that the
@@ -300,14 +305,19 @@ class BuiltProblem:
 
         The variants share the problem's derivative Functions (built once, small) and are
         kept by strategy, ``epigraph`` and :data:`IPOPT_FIELDS` for every configuration of
-        this NLP (the :data:`SOLVER_VARIANTS_KEPT` most recently used).
+        this NLP (the :data:`SOLVER_VARIANTS_KEPT` most recently used). Under
+        ``shift_first`` IPOPT solves the NLP with the inert variable; the solver is called
+        and answers in the NLP's own variables either way.
         """
         key = (strategy, epigraph, *(getattr(self.config, k) for k in IPOPT_FIELDS))
         found = self._solvers.pop(key, None)
         if found is None:
             opts = self.solver_options(strategy, epigraph)
+            inert = self.config.shift_first
             try:
-                found = ca.nlpsol("gait", "ipopt", self.nlp, opts)
+                found = IpoptSolver(
+                    ca.nlpsol("gait", "ipopt", self.inert_nlp if inert else self.nlp, opts), inert
+                )
             except RuntimeError as exc:
                 # CasADi checks the options' names here, and IPOPT their values.
                 if "Invalid options were detected by Ipopt" in str(exc):
@@ -446,6 +456,7 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
     f = ca.dot(p_w, weighed) / size + reg
     outer = OuterNLP(w, p, psi, f, constraints.g, ca.vertcat(values, reg, size))
     functions = nlp_functions(outer, layout, compiled_kernel, kernel.psi)
+    inert_nlp, inert_derivatives = with_inert_variable(functions.nlp, functions.derivatives)
 
     head_bounds = np.array([DURATION_BOUNDS_S, SPEED_BOUNDS_M_S][: layout.n_head])
     x_lo_s = np.tile(x_lo / xs, (n, 1)).T.copy()
@@ -472,6 +483,8 @@ def build_problem(config: ProblemConfig) -> BuiltProblem:
         terms=functions.terms,
         nlp=functions.nlp,
         derivatives=functions.derivatives,
+        inert_nlp=inert_nlp,
+        inert_derivatives=inert_derivatives,
         plain_nlp=functions.plain,
         compiled=compiled,
         build_time_s=time.perf_counter() - t0,

@@ -21,6 +21,7 @@ time and iterations of each set, cold and warm, and the peak resident memory.
     python studies/benchmark_inner.py --vectors 0 --cot-led 8 --metabolic bhargava2004
     python studies/benchmark_inner.py --vectors 0 --cot-led 8 --speed 1.26   # the tuner's speed
     python studies/benchmark_inner.py --vectors 0 --cot-led 8 --beside mumps_scaling=0
+    python studies/benchmark_inner.py --vectors 6 --cot-led 24 --beside-unshifted
     python studies/benchmark_inner.py --vectors 6 --cot-led 8 --gait-start   # no multipliers
     python studies/benchmark_inner.py --only-moco --json FILE   # Moco's prediction, ~1 h
 
@@ -35,8 +36,10 @@ NAME=VALUE`` every solve of the vectors and Table 3 is solved again at once with
 IPOPT options too, from the same start (recorded as start ``cold*`` or ``warm*``), and the
 summary gives the medians of the paired ratios (beside over default): each compares two
 solves run one after the other, not two runs that may be many minutes apart on a machine
-whose speed drifts. With ``--gait-start`` every warm start that keeps multipliers is
-solved again from the same gait without them (start ``gait``, as the tuner solves a
+whose speed drifts. ``--beside-unshifted`` does the same with IPOPT's own inertia
+correction, which factorises the unshifted KKT matrix first in every iteration
+(``ProblemConfig.shift_first`` off). With ``--gait-start`` every warm start that keeps
+multipliers is solved again from the same gait without them (start ``gait``, as the tuner solves a
 ``gait`` start: the cold strategy from that point, no retry), and ``gait_over_warm`` gives
 the paired ratios.
 """
@@ -428,6 +431,12 @@ def main(argv: list[str] | None = None) -> int:
         help="solve every vector again with this IPOPT option too, side by side "
         "(repeatable; recorded as start 'cold*' or 'warm*')",
     )
+    parser.add_argument(
+        "--beside-unshifted",
+        action="store_true",
+        help="solve every vector again with IPOPT's unshifted first factorisation "
+        "(ProblemConfig.shift_first off), side by side (recorded as 'cold*' or 'warm*')",
+    )
     args = parser.parse_args(argv)
     if (args.moco or args.only_moco) and args.speed != SPEED:
         parser.error(f"--speed: the Moco comparison walks at its example's {SPEED} m/s")
@@ -435,7 +444,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(
             f"--scheme: the Moco comparison solves with the {ProblemConfig().scheme} scheme"
         )
-    if args.beside and args.both_warm:
+    if args.beside and args.beside_unshifted:
+        parser.error(
+            "--beside and --beside-unshifted both record their solves as 'cold*': pick one"
+        )
+    if (args.beside or args.beside_unshifted) and args.both_warm:
         parser.error("--beside and --both-warm both record their solves as 'warm*': pick one")
     try:
         ipopt = ipopt_options(args.ipopt)
@@ -471,6 +484,9 @@ def main(argv: list[str] | None = None) -> int:
         )
     if beside:
         other = get_problem(dataclasses.replace(problem.config, ipopt_options=ipopt + beside))
+    if args.beside_unshifted:
+        other = get_problem(dataclasses.replace(problem.config, shift_first=False))
+    side = bool(beside) or args.beside_unshifted
     # The tuner's gait start: no retry (a study falls back to the reference walk).
     gait = None
     if args.gait_start:
@@ -500,12 +516,12 @@ def main(argv: list[str] | None = None) -> int:
 
     def cold_and_warm(label: str, w: dict[str, float]) -> None:
         cold = solved(label, "cold", problem, w, default, speed, target, runs)
-        if beside:
+        if side:
             solved(label, "cold*", other, w, default, speed, target, runs)
         seed = guesses.closest_solution(pool, w)
         start = guesses.from_solution(problem, seed)
         warm = solved(label, "warm", problem, w, start, speed, target, runs)
-        if args.both_warm or beside:
+        if args.both_warm or side:
             solved(label, "warm*", other, w, start, speed, target, runs)
         # Only where the warm start keeps multipliers: else it is a gait start already.
         if gait is not None and takes_multipliers(problem, w, start):
@@ -520,7 +536,7 @@ def main(argv: list[str] | None = None) -> int:
     cot_walk = alone["cot"].criteria
     table3 = table3_weights(cot_walk)
     solved("table 3 / cot_walk", "cold", problem, table3, default, speed, target, runs)
-    if beside:
+    if side:
         solved("table 3 / cot_walk", "cold*", other, table3, default, speed, target, runs)
     for i, w in enumerate(cot_led_draws(cot_walk, args.cot_led, args.seed)):
         cold_and_warm(f"cot-led {i:2d}", w)
@@ -535,6 +551,8 @@ def main(argv: list[str] | None = None) -> int:
         "metabolic_model": args.metabolic,
         "ipopt_options": dict(ipopt),
         "beside_options": dict(beside),
+        "shift_first": problem.config.shift_first,
+        "beside_unshifted": args.beside_unshifted,
         # The project's default, under the options above.
         "mumps_mem_percent": MUMPS_MEM_PERCENT,
         "single_criteria": {
@@ -564,7 +582,8 @@ def main(argv: list[str] | None = None) -> int:
         "cot_led_warm": summarise(led, "warm"),
         "warm_to_polish": args.warm_to_polish,
         "gait_start": args.gait_start,
-        # The other warm strategy (--both-warm) or the --beside options, side by side.
+        # The other warm strategy (--both-warm), the --beside options or IPOPT's unshifted
+        # first factorisation (--beside-unshifted), side by side.
         "random_warm_other": summarise(rnd, "warm*"),
         "cot_led_warm_other": summarise(led, "warm*"),
         "random_cold_other": summarise(rnd, "cold*"),

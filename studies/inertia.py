@@ -2,8 +2,10 @@
 
 IPOPT (Wächter & Biegler 2006, Math Program) factorises the KKT matrix once per trial of
 its Hessian perturbation δ_w: first with δ_w = 0, then, while the inertia is wrong, with
-δ_w growing from its last value. This script solves each criterion that the tuner's
-``cot``-led region is made of — ``cot`` alone, ``muscle_activity`` alone, ``tracking``
+δ_w growing from its last value. Under ``ProblemConfig.shift_first`` (the default) the
+first trial is already shifted (:func:`solver.assembly.with_inert_variable`);
+``--unshifted`` solves with IPOPT's own correction. This script solves each criterion that
+the tuner's ``cot``-led region is made of — ``cot`` alone, ``muscle_activity`` alone, ``tracking``
 alone and Veerkamp et al.'s (2021, J Biomech) Table 3 combination normalised by the
 ``cot`` walk — cold from the reference walk, without the polish, with IPOPT writing its
 detailed log to a file, and reads from that log the trial factorisations of every
@@ -280,14 +282,13 @@ def blocked_by(
     }
 
 
-def shifted(problem: BuiltProblem, shift: float) -> ca.Function:
-    """The problem's ``hess_lag`` with δ̄ · λ_f · I added (upper triangle, as IPOPT takes
+def shifted(hess: ca.Function, shift: float) -> ca.Function:
+    """A ``hess_lag`` Function with δ̄ · λ_f · I added (upper triangle, as IPOPT takes
     it); ``shift`` δ̄ in the NLP's scaled variables."""
-    hess = problem.derivatives["hess_lag"]
     x, p, lam_f, lam_g = (
         ca.MX.sym(hess.name_in(i), hess.sparsity_in(i)) for i in range(hess.n_in())
     )
-    h = hess(x, p, lam_f, lam_g) + lam_f * shift * ca.MX.eye(problem.lbx.size)
+    h = hess(x, p, lam_f, lam_g) + lam_f * shift * ca.MX.eye(x.size1())
     return ca.Function(
         hess.name(), [x, p, lam_f, lam_g], [ca.triu(h)], hess.name_in(), hess.name_out()
     )
@@ -409,6 +410,11 @@ def main(argv: list[str] | None = None) -> int:
         help="a near start's weights: each times exp(spread · N(0, 1))",
     )
     parser.add_argument("--seed", type=int, default=0, help="benchmark_inner.py's --seed")
+    parser.add_argument(
+        "--unshifted",
+        action="store_true",
+        help="IPOPT's own inertia correction, unshifted first (ProblemConfig.shift_first off)",
+    )
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
     try:
@@ -418,6 +424,7 @@ def main(argv: list[str] | None = None) -> int:
             metabolic_model=args.metabolic,
             polish_tolerance=None,
             retry=False,
+            shift_first=not args.unshifted,
         )
     except ValueError as exc:
         parser.error(str(exc))
@@ -451,11 +458,15 @@ def main(argv: list[str] | None = None) -> int:
                     ),
                 )
             )
-            iterates = Iterates(problem.lbx.size)
-            derivatives = {**problem.derivatives, "iteration_callback": iterates}
+            # The Functions IPOPT is given: under shift_first those of the NLP with the
+            # inert variable, whose iterates are one entry longer.
+            given = "inert_derivatives" if problem.config.shift_first else "derivatives"
+            derivatives = dict(getattr(problem, given))
+            iterates = Iterates(derivatives["grad_f"].size1_in(0))
+            derivatives["iteration_callback"] = iterates
             if shift:
-                derivatives["hess_lag"] = shifted(problem, shift)
-            problem = dataclasses.replace(problem, derivatives=derivatives, _solvers={})
+                derivatives["hess_lag"] = shifted(derivatives["hess_lag"], shift)
+            problem = dataclasses.replace(problem, **{given: derivatives}, _solvers={})
             if duration_s is not None:
                 at = problem.layout.head_names.index(DURATION)
                 lbx, ubx = problem.lbx.copy(), problem.ubx.copy()
@@ -476,7 +487,8 @@ def main(argv: list[str] | None = None) -> int:
                 **read_log(log.read_text()),
             }
             row["ipopt_iterations"] = s.iterations
-            row["blocked_by"] = blocked_by(row, iterates.x, problem)
+            n_w = problem.lbx.size
+            row["blocked_by"] = blocked_by(row, [x[:n_w] for x in iterates.x], problem)
             row["factorisations_per_iteration"] = row["factorisations"] / max(row["iterations"], 1)
             rows[label] = row
             t = row["timings_s"]
@@ -513,6 +525,7 @@ def main(argv: list[str] | None = None) -> int:
         "mesh": args.mesh,
         "speed_m_s": speed,
         "metabolic_model": args.metabolic,
+        "shift_first": config.shift_first,
         "solves": rows,
         "warm": warm,
     }

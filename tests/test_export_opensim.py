@@ -33,13 +33,15 @@ def tight() -> tuple[BuiltProblem, GaitSolution]:
     """A coarse walk whose dynamics hold to a constraint tolerance of 1e-10: the default
     tolerance (1e-4, scaled) leaves inverse-dynamics residuals that the joint moments do
     not contain and OpenSim's inverse dynamics would count as moment errors; a warm
-    re-solve at 1e-10 removes them in a few iterations."""
+    re-solve at 1e-10 removes them in a few iterations. ``cot`` alone: on this mesh its walk
+    pulls each foot down at lift-off, so that the file's free torque is not zero everywhere
+    (the ``muscle_activity`` walk's is, at the optimum IPOPT reaches with ``shift_first``)."""
     problem = get_problem(ProblemConfig(intervals=MESH))
     guess = guesses.from_kinematics(problem, kinematic_curves(load_normative()), SPEED)
-    cold = solve(problem, {"muscle_activity": 1.0}, guess, SPEED)
+    cold = solve(problem, {"cot": 1.0}, guess, SPEED)
     assert cold.success, cold.diagnosis()
     strict = get_problem(ProblemConfig(intervals=MESH, constraint_tolerance=1e-10))
-    solution = solve(strict, {"muscle_activity": 1.0}, guesses.from_solution(strict, cold), SPEED)
+    solution = solve(strict, {"cot": 1.0}, guesses.from_solution(strict, cold), SPEED)
     assert solution.success, solution.diagnosis()
     return strict, solution
 

@@ -74,6 +74,43 @@ def test_assembled_derivatives_equal_whole_nlp_ad(scheme: str, speed_mode: str) 
     )
 
 
+def test_the_inert_variable_enters_nothing() -> None:
+    """The NLP IPOPT solves under ``shift_first``: f and g are the plain NLP's at its
+    first variables; its gradient, Jacobian and Hessian are the assembled ones (which
+    equal the whole NLP's AD, above) with a 0 appended to the gradient, which stays dense
+    (IPOPT reads every entry), and an empty last column (and row) in the others, so that
+    without a shift the KKT matrix is singular."""
+    problem = get_problem(ProblemConfig(intervals=4))
+    _, _, w0, pv = whole_nlp_ad_and_ours(problem, 1)
+    nlp, d, plain = problem.inert_nlp, problem.inert_derivatives, problem.derivatives
+    x0 = np.append(w0, 123.0)
+    f, g = ca.Function("inert", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])(x0, pv)
+    f_ref, g_ref = problem.plain_nlp(w0, pv)
+    np.testing.assert_allclose(float(f), float(f_ref), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(g), np.asarray(g_ref), rtol=1e-12, atol=1e-12)
+    lg = np.random.default_rng(1).standard_normal(problem.lbg.size)
+    grad, jac = ca.DM(d["grad_f"](x0, pv)[1]), ca.DM(d["jac_g"](x0, pv)[1])
+    hess = ca.DM(d["hess_lag"](x0, pv, 0.7, lg))
+    n = w0.size
+    assert grad.shape == (n + 1, 1) and grad.nnz() == n + 1 and float(grad[n]) == 0.0
+    assert jac.shape == (problem.lbg.size, n + 1) and jac[:, n].nnz() == 0
+    assert hess.shape == (n + 1, n + 1)
+    assert hess[n, :].nnz() == 0 and hess[:, n].nnz() == 0
+    for name, ref, got in (
+        ("gradient", plain["grad_f"](w0, pv)[1], grad[:n]),
+        ("Jacobian", plain["jac_g"](w0, pv)[1], jac[:, :n]),
+        ("Hessian", plain["hess_lag"](w0, pv, 0.7, lg), hess[:n, :n]),
+    ):
+        np.testing.assert_array_equal(ca.densify(ref).full(), ca.densify(got).full(), name)
+    # The Functions keep the names, inputs and outputs nlpsol looks for.
+    for key, fn in d.items():
+        assert (fn.name(), fn.name_in(), fn.name_out()) == (
+            plain[key].name(),
+            plain[key].name_in(),
+            plain[key].name_out(),
+        )
+
+
 def test_compiled_kernel_equals_the_virtual_machine() -> None:
     kernel, compiled, is_compiled = _kernel(None, "bhargava2004")
     assert is_compiled

@@ -174,6 +174,32 @@ def test_mumps_smaller_workspace_solves_the_same(problem: BuiltProblem, cold: Ga
     np.testing.assert_allclose(same.variables, cold.variables, rtol=1e-12, atol=1e-12)
 
 
+def test_shift_first_shifts_every_iteration_and_keeps_the_optimum(problem: BuiltProblem) -> None:
+    """Under ``shift_first`` (the default) IPOPT shifts the Hessian in every iteration
+    after its first three, where it tests whether the KKT matrix is singular; its own
+    inertia correction leaves iterations unshifted. Both reach the same optimum of
+    ``cot`` alone on the coarse mesh (the same NLP: the inert variable enters nothing),
+    the solution has the NLP's own variables and multipliers, and a shifted solve repeats
+    itself to the bit."""
+    assert problem.config.shift_first
+    guess = guesses.from_kinematics(problem, kinematic_curves(load_normative()), SPEED)
+    unshifted = get_problem(dataclasses.replace(problem.config, shift_first=False))
+    solutions, shifts = [], []
+    for built in (problem, unshifted, problem):
+        solutions.append(solve(built, {"cot": 1.0}, guess, SPEED))
+        shifts.append(built.solver("adaptive").stats()["iterations"]["regularization_size"])
+    shifted, own, again = solutions
+    assert all(s.success for s in solutions), [s.status for s in solutions]
+    assert min(shifts[0][4:]) > 0
+    assert shifts[1][4:].count(0.0) > 0
+    assert shifted.objective == pytest.approx(own.objective, rel=1e-6)
+    np.testing.assert_allclose(shifted.variables, own.variables, atol=1e-4)
+    assert shifted.variables.size == shifted.lam_x.size == problem.lbx.size
+    assert shifted.lam_g.size == problem.lbg.size
+    assert again.iterations == shifted.iterations
+    np.testing.assert_array_equal(again.variables, shifted.variables)
+
+
 def test_solver_variants_are_bounded() -> None:
     def cold(cap: int) -> object:
         return get_problem(ProblemConfig(intervals=MESH, max_iterations=cap)).solver("adaptive")

@@ -61,11 +61,11 @@ class ProblemConfig:
     max_iterations : IPOPT ``max_iter`` (per attempt).
     max_wall_time_s : IPOPT ``max_wall_time`` [s] (per attempt), ``None`` for no limit.
     retry : retry a failed solve once with the other strategy (``RETRY_STRATEGY``).
-    shift_first : each IPOPT iteration's inertia correction starts from a shift of the
-        Hessian instead of factorising the unshifted KKT matrix first (IPOPT's default,
-        ``False``): IPOPT solves the NLP with
-        :func:`solver.assembly.with_inert_variable`'s variable, which makes it class the
-        Hessian as degenerate.
+    shift_first : in a cold attempt (:data:`solver.solving.SHIFTED_STRATEGIES`) each IPOPT
+        iteration's inertia correction starts from a shift of the Hessian instead of
+        factorising the unshifted KKT matrix first (IPOPT's default, ``False``): IPOPT
+        solves the NLP with :func:`solver.assembly.with_inert_variable`'s variable, which
+        makes it class the Hessian as degenerate.
     ipopt_options : further IPOPT options as (name, value) pairs (names without the
         ``ipopt.`` prefix); they override the defaults.
     """

@@ -67,6 +67,7 @@ from solver.solving import (
     EPIGRAPH_COMPLEMENTARITY,
     EPIGRAPH_MU_INIT,
     INTERRUPTED_STATUS,
+    SHIFTED_STRATEGIES,
     STRATEGIES,
     NonFiniteSolutionError,
     epigraph_weighs,
@@ -206,10 +207,15 @@ class BuiltProblem:
         c = self.config
         return c.warm_to_polish and c.polishing and c.max_wall_time_s is None
 
+    def shifted(self, strategy: str) -> bool:
+        """Whether ``strategy``'s IPOPT starts each iteration's inertia correction from a
+        shift: a cold strategy (:data:`SHIFTED_STRATEGIES`) under ``shift_first``."""
+        return self.config.shift_first and strategy in SHIFTED_STRATEGIES
+
     def solver_options(self, strategy: str, epigraph: bool = False) -> dict[str, Any]:
         """The options :meth:`solver` gives ``nlpsol`` for ``strategy`` and ``epigraph``
-        (see there): the derivative Functions (of the NLP with the inert variable under
-        ``shift_first``), the project's IPOPT settings, the
+        (see there): the derivative Functions (of the NLP with the inert variable for
+        :data:`SHIFTED_STRATEGIES` under ``shift_first``), the project's IPOPT settings, the
         strategy's, the configuration's ``ipopt_options`` over them, then a polish's
         tolerance and iteration cap (and a warm start's tolerance with
         ``warm_to_polish``) over those.
@@ -244,7 +250,7 @@ class BuiltProblem:
             "print_time": False,
             # λ_p would need the derivatives of ψ w.r.t. the parameters: not used.
             "calc_lam_p": False,
-            **(self.inert_derivatives if self.config.shift_first else self.derivatives),
+            **(self.inert_derivatives if self.shifted(strategy) else self.derivatives),
         }
         if self.config.max_wall_time_s is not None:
             opts["ipopt.max_wall_time"] = float(self.config.max_wall_time_s)
@@ -305,15 +311,15 @@ class BuiltProblem:
 
         The variants share the problem's derivative Functions (built once, small) and are
         kept by strategy, ``epigraph`` and :data:`IPOPT_FIELDS` for every configuration of
-        this NLP (the :data:`SOLVER_VARIANTS_KEPT` most recently used). Under
-        ``shift_first`` IPOPT solves the NLP with the inert variable; the solver is called
-        and answers in the NLP's own variables either way.
+        this NLP (the :data:`SOLVER_VARIANTS_KEPT` most recently used). Where
+        :meth:`shifted`, IPOPT solves the NLP with the inert variable; the solver is
+        called and answers in the NLP's own variables either way.
         """
         key = (strategy, epigraph, *(getattr(self.config, k) for k in IPOPT_FIELDS))
         found = self._solvers.pop(key, None)
         if found is None:
             opts = self.solver_options(strategy, epigraph)
-            inert = self.config.shift_first
+            inert = self.shifted(strategy)
             try:
                 found = IpoptSolver(
                     ca.nlpsol("gait", "ipopt", self.inert_nlp if inert else self.nlp, opts), inert

@@ -2,8 +2,8 @@
 
 IPOPT (Wächter & Biegler 2006, Math Program) factorises the KKT matrix once per trial of
 its Hessian perturbation δ_w: first with δ_w = 0, then, while the inertia is wrong, with
-δ_w growing from its last value. Under ``ProblemConfig.shift_first`` (the default) the
-first trial is already shifted (:func:`solver.assembly.with_inert_variable`);
+δ_w growing from its last value. Under ``ProblemConfig.shift_first`` (the default) a
+cold solve's first trial is already shifted (:func:`solver.assembly.with_inert_variable`);
 ``--unshifted`` solves with IPOPT's own correction. This script solves each criterion that
 the tuner's ``cot``-led region is made of — ``cot`` alone, ``muscle_activity`` alone, ``tracking``
 alone and Veerkamp et al.'s (2021, J Biomech) Table 3 combination normalised by the
@@ -458,15 +458,18 @@ def main(argv: list[str] | None = None) -> int:
                     ),
                 )
             )
-            # The Functions IPOPT is given: under shift_first those of the NLP with the
-            # inert variable, whose iterates are one entry longer.
-            given = "inert_derivatives" if problem.config.shift_first else "derivatives"
-            derivatives = dict(getattr(problem, given))
-            iterates = Iterates(derivatives["grad_f"].size1_in(0))
-            derivatives["iteration_callback"] = iterates
-            if shift:
-                derivatives["hess_lag"] = shifted(derivatives["hess_lag"], shift)
-            problem = dataclasses.replace(problem, **{given: derivatives}, _solvers={})
+            # Both sets of Functions IPOPT may be given: a cold attempt under shift_first
+            # solves the NLP with the inert variable, whose iterates are one entry longer.
+            given: dict[str, dict[str, Any]] = {}
+            kept: dict[str, Iterates] = {}
+            for name in ("derivatives", "inert_derivatives"):
+                derivatives = dict(getattr(problem, name))
+                kept[name] = Iterates(derivatives["grad_f"].size1_in(0))
+                derivatives["iteration_callback"] = kept[name]
+                if shift:
+                    derivatives["hess_lag"] = shifted(derivatives["hess_lag"], shift)
+                given[name] = derivatives
+            problem = dataclasses.replace(problem, **given, _solvers={})
             if duration_s is not None:
                 at = problem.layout.head_names.index(DURATION)
                 lbx, ubx = problem.lbx.copy(), problem.ubx.copy()
@@ -488,7 +491,8 @@ def main(argv: list[str] | None = None) -> int:
             }
             row["ipopt_iterations"] = s.iterations
             n_w = problem.lbx.size
-            row["blocked_by"] = blocked_by(row, [x[:n_w] for x in iterates.x], problem)
+            iterates = [x[:n_w] for it in kept.values() for x in it.x]
+            row["blocked_by"] = blocked_by(row, iterates, problem)
             row["factorisations_per_iteration"] = row["factorisations"] / max(row["iterations"], 1)
             rows[label] = row
             t = row["timings_s"]

@@ -175,15 +175,19 @@ def test_mumps_smaller_workspace_solves_the_same(problem: BuiltProblem, cold: Ga
 
 
 def test_shift_first_shifts_every_iteration_and_keeps_the_optimum(problem: BuiltProblem) -> None:
-    """Under ``shift_first`` (the default) IPOPT shifts the Hessian in every iteration
-    after its first three, where it tests whether the KKT matrix is singular; its own
-    inertia correction leaves iterations unshifted. Both reach the same optimum of
+    """Under ``shift_first`` (the default) a cold attempt's IPOPT shifts the Hessian in
+    every iteration after its first three, where it tests whether the KKT matrix is
+    singular; its own inertia correction, which warm starts and polishes keep, leaves
+    iterations unshifted. Both reach the same optimum of
     ``cot`` alone on the coarse mesh (the same NLP: the inert variable enters nothing),
     the solution has the NLP's own variables and multipliers, and a shifted solve repeats
     itself to the bit."""
     assert problem.config.shift_first
+    assert [s for s in STRATEGIES if problem.shifted(s)] == ["adaptive", "monotone"]
+    assert problem.solver("adaptive").inert and not problem.solver("polish").inert
     guess = guesses.from_kinematics(problem, kinematic_curves(load_normative()), SPEED)
     unshifted = get_problem(dataclasses.replace(problem.config, shift_first=False))
+    assert not any(unshifted.shifted(s) for s in STRATEGIES)
     solutions, shifts = [], []
     for built in (problem, unshifted, problem):
         solutions.append(solve(built, {"cot": 1.0}, guess, SPEED))

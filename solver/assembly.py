@@ -123,8 +123,12 @@ def with_inert_variable(
     lam_f = ca.MX.sym("lam_f")
     lam_g = ca.MX.sym("lam_g", n_g)
     w = x[:n_w]
-    f, grad = grad_f(w, p)
-    g, jac = jac_g(w, p)
+    # f and g through Functions of their own: a CasADi call evaluates every output of the
+    # called Function, and IPOPT's evaluations of f and g need no derivatives.
+    f = ca.Function("nlp_f", [nlp["x"], nlp["p"]], [nlp["f"]])(w, p)
+    g = ca.Function("nlp_g", [nlp["x"], nlp["p"]], [nlp["g"]])(w, p)
+    grad = grad_f(w, p)[1]
+    jac = jac_g(w, p)[1]
     hess = hess_lag(w, p, lam_f, lam_g)
     padded = {
         "grad_f": ca.Function(
@@ -157,7 +161,8 @@ class IpoptSolver:
     """IPOPT on the NLP (an ``nlpsol``), called and answering in the NLP's own
     variables whether or not it carries :func:`with_inert_variable`'s (``inert``): the
     inert variable starts at 0, free, without a multiplier, and is dropped from ``x``
-    and ``lam_x``."""
+    and ``lam_x``; a scalar ``x0``, bound or ``lam_x0`` stands for every NLP variable, as
+    ``nlpsol`` takes it."""
 
     function: ca.Function
     inert: bool
@@ -165,10 +170,12 @@ class IpoptSolver:
     def __call__(self, **args: Any) -> dict[str, Any]:
         if not self.inert:
             return dict(self.function(**args))
+        n_w = self.function.size1_in("x0") - 1
         padded = dict(args)
         for key, value in (("x0", 0.0), ("lbx", -np.inf), ("ubx", np.inf), ("lam_x0", 0.0)):
             if key in padded:
-                padded[key] = np.append(np.asarray(padded[key], float).ravel(), value)
+                given = np.broadcast_to(np.asarray(padded[key], float).ravel(), (n_w,))
+                padded[key] = np.append(given, value)
         result = dict(self.function(**padded))
         for key in ("x", "lam_x"):
             result[key] = result[key][:-1]

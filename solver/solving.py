@@ -37,12 +37,12 @@ INTERRUPTED_STATUS = "NonIpopt_Exception_Thrown"
 #: ``polish`` then takes a converged solution to ``ProblemConfig.polish_tolerance``.
 STRATEGIES = ("adaptive", "monotone", "warm", "polish")
 RETRY_STRATEGY = {"adaptive": "monotone", "warm": "monotone"}
-#: The strategies that start from a point without multipliers, far from an optimum, where
-#: the Hessian has the wrong inertia in most iterations: under ``shift_first`` they start
-#: each iteration's inertia correction from a shift (see
-#: :func:`solver.assembly.with_inert_variable`). A warm start or a polish starts near an
-#: optimum, where IPOPT's unshifted first trial mostly succeeds and the degeneracy test's
-#: extra factorisations in the first iterations would weigh on a short solve.
+#: The strategies that start from a point without multipliers, where the Hessian has the
+#: wrong inertia in most iterations: under ``shift_first`` they start each iteration's
+#: inertia correction from a shift (see :func:`solver.assembly.with_inert_variable`). A
+#: warm start or a polish keeps IPOPT's own correction: shifted, they gained little or
+#: lost side by side (README, "A shifted first factorisation"), as IPOPT's degeneracy test
+#: adds factorisations to the first iterations, which weigh on a short solve.
 SHIFTED_STRATEGIES = ("adaptive", "monotone")
 #: An epigraph ``cot`` that weighs adds two active inequalities per muscle and point, each
 #: slack's share of the objective tiny, so that the barrier holds each slack about μ / λ

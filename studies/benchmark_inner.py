@@ -449,7 +449,10 @@ def main(argv: list[str] | None = None) -> int:
             "--beside and --beside-unshifted both record their solves as 'cold*': pick one"
         )
     if (args.beside or args.beside_unshifted) and args.both_warm:
-        parser.error("--beside and --both-warm both record their solves as 'warm*': pick one")
+        parser.error(
+            "--beside (or --beside-unshifted) and --both-warm both record their solves as "
+            "'warm*': pick one"
+        )
     try:
         ipopt = ipopt_options(args.ipopt)
         beside = ipopt_options(args.beside, "--beside")

@@ -23,6 +23,7 @@ Lagrangian's Hessian into the objective's part and the constraints' part and giv
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -178,7 +179,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
 
-    problem = get_problem(ProblemConfig(intervals=args.mesh, retry=False))
+    # IPOPT's own inertia correction, whose δ_w > 0 marks an iteration of wrong inertia
+    # (under shift_first every iteration is shifted).
+    problem = get_problem(ProblemConfig(intervals=args.mesh, retry=False, shift_first=False))
     mean, weight = targets(problem, load_normative())
     start = guesses.from_reference(problem, SPEED)
     full = solve(problem, {"cot": 1.0}, start, SPEED, mean, weight)
@@ -198,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
             "median_step_norm": float(np.median(steps)),
         },
     }
-    stopped_at = ProblemConfig(intervals=args.mesh, retry=False, max_iterations=args.iterate)
+    stopped_at = dataclasses.replace(problem.config, max_iterations=args.iterate)
     mid_problem = get_problem(stopped_at)
     mid = solve(mid_problem, {"cot": 1.0}, start, SPEED, mean, weight)
     p = mid_problem.parameters(mid.weights, SPEED, mean, weight)

@@ -9,7 +9,9 @@ the tuner's ``cot``-led region is made of — ``cot`` alone, ``muscle_activity``
 alone and Veerkamp et al.'s (2021, J Biomech) Table 3 combination normalised by the
 ``cot`` walk — cold from the reference walk, without the polish, with IPOPT writing its
 detailed log to a file, and reads from that log the trial factorisations of every
-iteration, how many iterations needed δ_w > 0, and IPOPT's timing statistics (function
+iteration, how many iterations needed δ_w > 0 (under ``shift_first`` every iteration
+after IPOPT's degeneracy test is shifted, so that count is then all of them), and IPOPT's
+timing statistics (function
 evaluations, the linear solver's factorisations and back-solves, the rest). It also
 reads when each solve comes near feasibility and which of its steps IPOPT's
 fraction-to-the-boundary rule cut short, and names, from the iterates, the variable that
@@ -282,13 +284,17 @@ def blocked_by(
     }
 
 
-def shifted(hess: ca.Function, shift: float) -> ca.Function:
-    """A ``hess_lag`` Function with δ̄ · λ_f · I added (upper triangle, as IPOPT takes
-    it); ``shift`` δ̄ in the NLP's scaled variables."""
+def shifted(hess: ca.Function, shift: float, n_w: int) -> ca.Function:
+    """A ``hess_lag`` Function with δ̄ · λ_f added to the first ``n_w`` entries of its
+    diagonal, the NLP's own variables (upper triangle, as IPOPT takes it); ``shift`` δ̄ in
+    the NLP's scaled variables. An inert variable after them keeps its empty row, so that
+    IPOPT still classes the Hessian as degenerate under ``shift_first``."""
     x, p, lam_f, lam_g = (
         ca.MX.sym(hess.name_in(i), hess.sparsity_in(i)) for i in range(hess.n_in())
     )
-    h = hess(x, p, lam_f, lam_g) + lam_f * shift * ca.MX.eye(x.size1())
+    rest = x.size1() - n_w
+    eye = ca.diagcat(ca.MX.eye(n_w), ca.MX(rest, rest))
+    h = hess(x, p, lam_f, lam_g) + lam_f * shift * eye
     return ca.Function(
         hess.name(), [x, p, lam_f, lam_g], [ca.triu(h)], hess.name_in(), hess.name_out()
     )
@@ -467,7 +473,9 @@ def main(argv: list[str] | None = None) -> int:
                 kept[name] = Iterates(derivatives["grad_f"].size1_in(0))
                 derivatives["iteration_callback"] = kept[name]
                 if shift:
-                    derivatives["hess_lag"] = shifted(derivatives["hess_lag"], shift)
+                    derivatives["hess_lag"] = shifted(
+                        derivatives["hess_lag"], shift, problem.lbx.size
+                    )
                 given[name] = derivatives
             problem = dataclasses.replace(problem, **given, _solvers={})
             if duration_s is not None:
@@ -490,8 +498,12 @@ def main(argv: list[str] | None = None) -> int:
                 **read_log(log.read_text()),
             }
             row["ipopt_iterations"] = s.iterations
+            # One attempt (no retry, no polish): one of the two NLPs was solved.
+            solved = [it.x for it in kept.values() if it.x]
+            if len(solved) != 1:
+                raise AssertionError("expected the iterates of one IPOPT attempt")
             n_w = problem.lbx.size
-            iterates = [x[:n_w] for it in kept.values() for x in it.x]
+            iterates = [x[:n_w] for x in solved[0]]
             row["blocked_by"] = blocked_by(row, iterates, problem)
             row["factorisations_per_iteration"] = row["factorisations"] / max(row["iterations"], 1)
             rows[label] = row

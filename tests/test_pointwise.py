@@ -102,6 +102,8 @@ def test_the_inert_variable_enters_nothing() -> None:
         ("Hessian", plain["hess_lag"](w0, pv, 0.7, lg), hess[:n, :n]),
     ):
         np.testing.assert_array_equal(ca.densify(ref).full(), ca.densify(got).full(), name)
+    assert d["grad_f"].sparsity_out(1).is_dense()
+    assert d["hess_lag"].sparsity_out(0).is_triu()
     # The Functions keep the names, inputs and outputs nlpsol looks for.
     for key, fn in d.items():
         assert (fn.name(), fn.name_in(), fn.name_out()) == (

@@ -9,7 +9,7 @@ import pytest
 
 from solver import criteria
 from solver import guess as guesses
-from solver.assembly import assembly
+from solver.assembly import IpoptSolver, assembly, with_inert_variable
 from solver.problem import BuiltProblem, ProblemConfig, _kernel, get_problem
 
 
@@ -133,3 +133,38 @@ def test_assembly_places_and_sums_blocks() -> None:
     nz = np.array([1.0, 2.0, 3.0, 10.0, 20.0, 30.0])  # (a, b, c) of each copy
     got = ca.densify(ca.DM(sp, ca.mtimes(gather, ca.DM(nz)))).full()
     np.testing.assert_array_equal(got, [[11.0, 2.0, 20.0], [0.0, 3.0, 0.0], [0.0, 0.0, 30.0]])
+
+
+def test_ipopt_solver_answers_in_the_nlps_variables() -> None:
+    """IPOPT on a small NLP with the inert variable, given scalar and vector starts and
+    bounds as nlpsol takes them: min (x₀ − 2)² + (x₁ − 2)² with x₀ + x₁ ≤ 1.5 and
+    x₀ ∈ [0, 1] has its optimum at (0.75, 0.75) on the row (multiplier 2.5), which the
+    padded solve returns in the NLP's two variables."""
+    x, p = ca.MX.sym("x", 2), ca.MX.sym("p")
+    f = (x[0] - 2) ** 2 + (x[1] - 2) ** 2
+    g = x[0] + x[1]
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g")
+    derivatives = {
+        "grad_f": ca.Function(
+            "nlp_grad_f", [x, p], [f, ca.gradient(f, x)], ["x", "p"], ["f", "grad_f_x"]
+        ),
+        "jac_g": ca.Function(
+            "nlp_jac_g", [x, p], [g, ca.jacobian(g, x)], ["x", "p"], ["g", "jac_g_x"]
+        ),
+        "hess_lag": ca.Function(
+            "nlp_hess_l",
+            [x, p, lam_f, lam_g],
+            [ca.triu(ca.hessian(lam_f * f + lam_g * g, x)[0])],
+            ["x", "p", "lam_f", "lam_g"],
+            ["triu_hess_gamma_x_x"],
+        ),
+    }
+    nlp, padded = with_inert_variable({"x": x, "p": p, "f": f, "g": g}, derivatives)
+    options = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, **padded}
+    solver = IpoptSolver(ca.nlpsol("s", "ipopt", nlp, options), inert=True)
+    for x0, lbx in ((0.5, [0.0, -10.0]), ([0.2, 0.9], [0.0, -10.0])):
+        result = solver(x0=x0, p=0.0, lbx=lbx, ubx=[1.0, 10.0], ubg=1.5, lam_x0=0.0)
+        assert solver.stats()["success"]
+        assert result["x"].shape == result["lam_x"].shape == (2, 1)
+        np.testing.assert_allclose(np.asarray(result["x"]).ravel(), [0.75, 0.75], atol=1e-7)
+        np.testing.assert_allclose(float(result["lam_g"]), 2.5, rtol=1e-6)

@@ -553,18 +553,14 @@ def test_a_converged_solve_is_polished_to_its_optimum() -> None:
     is heading for (the objective is flat there); the polish (warm, to 1e-6) brings it to
     within 1e-4 of that optimum, which a 1e-9 re-solve from the polished point locates.
     With the smoothed cot (an epigraph's complementarity tolerance stops its solves at
-    their optimum already: ``tests/test_epigraph.py``)."""
+    their optimum already: ``tests/test_epigraph.py``), and IPOPT's own inertia correction
+    (``shift_first`` off): this solve's early stop is that path's; with the shifted first
+    factorisation it stops closer to its optimum, 9e-4 above it (seen in CI)."""
     mesh, speed = 12, 1.26
-    smoothed = "bhargava2004"
-    loose = get_problem(
-        ProblemConfig(intervals=mesh, metabolic_model=smoothed, polish_tolerance=None)
-    )
-    polishing = get_problem(ProblemConfig(intervals=mesh, metabolic_model=smoothed))
-    tight = get_problem(
-        ProblemConfig(
-            intervals=mesh, metabolic_model=smoothed, tolerance=1e-9, polish_tolerance=None
-        )
-    )
+    base = ProblemConfig(intervals=mesh, metabolic_model="bhargava2004", shift_first=False)
+    loose = get_problem(dataclasses.replace(base, polish_tolerance=None))
+    polishing = get_problem(base)
+    tight = get_problem(dataclasses.replace(base, tolerance=1e-9, polish_tolerance=None))
     start = guesses.from_reference(loose, speed)
     cot = solve(polishing, {"cot": 1.0}, start, speed)
     hand = {"cot": 1.0, "muscle_activity": 0.162, "head_stability": 0.134, "impact": 1.086}
@@ -588,18 +584,14 @@ def test_a_converged_solve_is_polished_to_its_optimum() -> None:
     # Without a polish tolerance below tol, nothing is polished.
     assert [a.strategy for a in stopped.attempts] == ["adaptive"]
     # A polish that does not converge within its iterations leaves the converged point.
-    short = get_problem(
-        ProblemConfig(intervals=mesh, metabolic_model=smoothed, polish_iterations=1)
-    )
+    short = get_problem(dataclasses.replace(base, polish_iterations=1))
     kept = solve(short, weights, start, speed)
     assert [a.strategy for a in kept.attempts] == ["adaptive", "polish"]
     assert kept.success and kept.status == kept.attempts[0].status == stopped.status
     assert kept.attempts[1].status == "Maximum_Iterations_Exceeded"
     assert objective(kept) == pytest.approx(objective(stopped), rel=1e-12)
     # A solve with a wall-time limit is not polished.
-    timed = get_problem(
-        ProblemConfig(intervals=mesh, metabolic_model=smoothed, max_wall_time_s=600.0)
-    )
+    timed = get_problem(dataclasses.replace(base, max_wall_time_s=600.0))
     assert [a.strategy for a in solve(timed, weights, start, speed).attempts] == ["adaptive"]
     with pytest.raises(ValueError, match="polish_tolerance"):
         ProblemConfig(polish_tolerance=0.0)
@@ -608,14 +600,12 @@ def test_a_converged_solve_is_polished_to_its_optimum() -> None:
     warm_start = guesses.from_solution(polishing, cot)
     warm = solve(polishing, weights, warm_start, speed)
     assert [a.strategy for a in warm.attempts] == ["warm", "polish"]
-    direct_problem = get_problem(
-        ProblemConfig(intervals=mesh, metabolic_model=smoothed, warm_to_polish=True)
-    )
+    direct_problem = get_problem(dataclasses.replace(base, warm_to_polish=True))
     direct = solve(direct_problem, weights, warm_start, speed)
     assert direct.success and [a.strategy for a in direct.attempts] == ["warm"]
     # Where nothing is polished (a wall-time limit, no polish tolerance), nor is it.
     for off in ({"max_wall_time_s": 600.0}, {"polish_tolerance": None}):
-        config = ProblemConfig(intervals=mesh, metabolic_model=smoothed, warm_to_polish=True, **off)
+        config = dataclasses.replace(base, warm_to_polish=True, **off)
         assert not get_problem(config).warm_goes_to_polish
     its_optimum = solve(tight, weights, guesses.from_solution(tight, direct), speed)
     assert its_optimum.success

@@ -555,7 +555,7 @@ def test_a_converged_solve_is_polished_to_its_optimum() -> None:
     With the smoothed cot (an epigraph's complementarity tolerance stops its solves at
     their optimum already: ``tests/test_epigraph.py``), and IPOPT's own inertia correction
     (``shift_first`` off): this solve's early stop is that path's; with the shifted first
-    factorisation it stops closer to its optimum, 9e-4 above it (seen in CI)."""
+    factorisation it stops closer to its optimum than the test's threshold."""
     mesh, speed = 12, 1.26
     base = ProblemConfig(intervals=mesh, metabolic_model="bhargava2004", shift_first=False)
     loose = get_problem(dataclasses.replace(base, polish_tolerance=None))

@@ -36,9 +36,10 @@ NAME=VALUE`` every solve of the vectors and Table 3 is solved again at once with
 IPOPT options too, from the same start (recorded as start ``cold*`` or ``warm*``), and the
 summary gives the medians of the paired ratios (beside over default): each compares two
 solves run one after the other, not two runs that may be many minutes apart on a machine
-whose speed drifts. ``--beside-unshifted`` does the same with IPOPT's own inertia
-correction, which factorises the unshifted KKT matrix first in every iteration
-(``ProblemConfig.shift_first`` off). With ``--gait-start`` every warm start that keeps
+whose speed drifts. ``--beside-unshifted`` does the same for the cold solves with IPOPT's
+own inertia correction, which factorises the unshifted KKT matrix first in every
+iteration (``ProblemConfig.shift_first`` off; warm starts use it either way, so they are
+not solved twice). With ``--gait-start`` every warm start that keeps
 multipliers is solved again from the same gait without them (start ``gait``, as the tuner solves a
 ``gait`` start: the cold strategy from that point, no retry), and ``gait_over_warm`` gives
 the paired ratios.
@@ -434,8 +435,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--beside-unshifted",
         action="store_true",
-        help="solve every vector again with IPOPT's unshifted first factorisation "
-        "(ProblemConfig.shift_first off), side by side (recorded as 'cold*' or 'warm*')",
+        help="solve every vector's cold start again with IPOPT's unshifted first "
+        "factorisation (ProblemConfig.shift_first off), side by side (recorded as 'cold*')",
     )
     args = parser.parse_args(argv)
     if (args.moco or args.only_moco) and args.speed != SPEED:
@@ -450,8 +451,8 @@ def main(argv: list[str] | None = None) -> int:
         )
     if (args.beside or args.beside_unshifted) and args.both_warm:
         parser.error(
-            "--beside (or --beside-unshifted) and --both-warm both record their solves as "
-            "'warm*': pick one"
+            "--beside (or --beside-unshifted) and --both-warm each solve again with settings "
+            "of their own: pick one"
         )
     try:
         ipopt = ipopt_options(args.ipopt)
@@ -490,6 +491,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.beside_unshifted:
         other = get_problem(dataclasses.replace(problem.config, shift_first=False))
     side = bool(beside) or args.beside_unshifted
+    # Under --beside-unshifted a warm start is shifted as the default's is (not at all,
+    # solver.solving.SHIFTED_STRATEGIES): the same solve, not solved again.
+    shifts_differ = other.shifted("warm") != problem.shifted("warm")
+    warm_differs = args.both_warm or bool(beside) or shifts_differ
     # The tuner's gait start: no retry (a study falls back to the reference walk).
     gait = None
     if args.gait_start:
@@ -524,7 +529,7 @@ def main(argv: list[str] | None = None) -> int:
         seed = guesses.closest_solution(pool, w)
         start = guesses.from_solution(problem, seed)
         warm = solved(label, "warm", problem, w, start, speed, target, runs)
-        if args.both_warm or side:
+        if warm_differs:
             solved(label, "warm*", other, w, start, speed, target, runs)
         # Only where the warm start keeps multipliers: else it is a gait start already.
         if gait is not None and takes_multipliers(problem, w, start):
